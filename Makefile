@@ -1,0 +1,59 @@
+# Developer commands. `make demo` and `make test` are the two set-up commands of README.
+SHELL := /bin/bash
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+STAMP_DEV := $(VENV)/.installed-dev
+# One torch / BLAS thread: on two shared cores more threads are slower, and tests stay stable.
+export OMP_NUM_THREADS ?= 1
+export MKL_NUM_THREADS ?= 1
+export MUJOCO_GL ?= egl
+
+.PHONY: install install-dev demo test test-all lint format type docs bench clean
+
+$(PY):
+	python3 -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+
+# torch first, pinned to the CPU wheel that these machines carry, so that nothing pulls a CUDA build.
+$(STAMP): pyproject.toml | $(PY)
+	$(PY) -m pip install -q torch==2.13.0
+	$(PY) -m pip install -q -e .
+	touch $@
+
+$(STAMP_DEV): pyproject.toml $(STAMP)
+	$(PY) -m pip install -q -e ".[dev]"
+	touch $@
+
+install: $(STAMP)
+install-dev: $(STAMP_DEV)
+
+demo: $(STAMP)
+	$(PY) -m sb3_continuing.demo
+
+test: $(STAMP_DEV)
+	$(PY) -m pytest
+
+test-all: $(STAMP_DEV)
+	$(PY) -m pytest -m "slow or not slow"
+
+lint: $(STAMP_DEV)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+format: $(STAMP_DEV)
+	$(VENV)/bin/ruff format .
+	$(VENV)/bin/ruff check --fix .
+
+type: $(STAMP_DEV)
+	$(VENV)/bin/mypy sb3_continuing wrappers
+
+docs: $(STAMP_DEV)
+	$(VENV)/bin/mkdocs build --strict --site-dir site
+
+bench: $(STAMP_DEV)
+	$(PY) benchmarks/speed.py
+	$(PY) benchmarks/memory.py
+
+clean:
+	rm -rf build dist *.egg-info site .pytest_cache .mypy_cache .ruff_cache
