@@ -1,0 +1,527 @@
+"""Continuing Soft Actor-Critic: SAC without episode terminations.
+
+Paper: *Learning Without Time-Based Embodiment Resets in Soft Actor-Critic*, Farrahi & Mahmood,
+CoLLAs 2025 (section 3). :class:`ContinuingSAC` is SB3's :class:`~stable_baselines3.SAC` with
+three changes:
+
+1. **Reset transitions.** A state-based reset (the task reports ``terminated``) is stored as the
+   ordinary transition ``(s, a, r, s_after_reset, done=0)``; a time-based reset (``truncated``)
+   stores ``(s, a, r, s_T, done=0)`` with ``s_T`` the state before the reset. ``done`` is always 0.
+2. **Average reward.** ``R̄ ← (1 − α_R̄)·R̄ + α_R̄·r`` after every environment step (``r_bar``).
+3. **Differential TD error.** Critic target
+   ``y = r − R̄ + γ·(min_j Q̄_j(s′, a′) − α·log π(a′|s′))``, ``a′ ~ π(·|s′)``.
+
+Logging happens on a step schedule (``log_interval_steps``), not at episode ends, so a run
+without resets shows curves in stdout, ``progress.csv`` and TensorBoard.
+
+``train()`` is SAC's update split into small hooks (:meth:`ContinuingSAC._process_batch`,
+:meth:`~ContinuingSAC._entropy_coef_step`, :meth:`~ContinuingSAC._critic_target`,
+:meth:`~ContinuingSAC._critic_loss`, :meth:`~ContinuingSAC._actor_loss`,
+:meth:`~ContinuingSAC._after_critic_step`, :meth:`~ContinuingSAC._update_targets`) that the
+interventions extend.
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import os
+from collections import defaultdict
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+import torch.nn.functional as F
+from gymnasium import spaces
+from stable_baselines3 import SAC
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import HParam, make_output_format
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import (
+    GymEnv,
+    MaybeCallback,
+    ReplayBufferSamples,
+    Schedule,
+)
+from stable_baselines3.common.utils import FloatSchedule, polyak_update, update_learning_rate
+from stable_baselines3.sac.policies import SACPolicy
+
+from sb3_continuing.average_reward import AverageReward
+from sb3_continuing.step_metrics import StepMetrics, reset_kinds
+
+SelfContinuingSAC = TypeVar("SelfContinuingSAC", bound="ContinuingSAC")
+
+
+class ContinuingSAC(SAC):
+    """Soft Actor-Critic for continuing tasks (no terminations, optionally no time-based resets).
+
+    Paper: Farrahi & Mahmood, *Learning Without Time-Based Embodiment Resets in Soft
+    Actor-Critic*, CoLLAs 2025, section 3 and algorithm 1. Every argument of SB3's
+    :class:`~stable_baselines3.SAC` keeps its meaning; the new ones are below.
+
+    >>> from sb3_continuing import ContinuingSAC, make_env
+    >>> env = make_env("ContinuingReacher-noreset")
+    >>> model = ContinuingSAC("MlpPolicy", env, learning_starts=50)
+    >>> _ = model.learn(100)
+    >>> isinstance(model.r_bar, float)
+    True
+
+    :param r_bar_step_size: α_R̄, the step size of the average-reward estimate R̄ (paper: 3e-4).
+    :param r_bar_estimator: ``"ema"`` (the paper: R̄ follows the rewards) or ``"td"``
+        (value-based centering: R̄ moves by the mean differential TD error of each batch).
+    :param log_interval_steps: steps between two dumps of the logs (``continuing/*``,
+        ``train/*``, ``time/*``); also the window of the averaged metrics.
+    :param critic_learning_rate: learning rate of the critics (``None``: ``learning_rate``;
+        paper: 1e-4).
+    :param ent_coef_learning_rate: learning rate of the temperature α (``None``:
+        ``learning_rate``; paper: 1e-4, α̃-toggle section: 1e-3).
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = dict(SAC.policy_aliases)
+
+    def __init__(
+        self,
+        policy: str | type[SACPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 3e-4,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        ent_coef: str | float = "auto",
+        target_update_interval: int = 1,
+        target_entropy: str | float = "auto",
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
+        use_sde_at_warmup: bool = False,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        r_bar_step_size: float = 3e-4,
+        r_bar_estimator: str = "ema",
+        log_interval_steps: int = 1000,
+        critic_learning_rate: float | Schedule | None = None,
+        ent_coef_learning_rate: float | Schedule | None = None,
+        _init_setup_model: bool = True,
+    ) -> None:
+        if not isinstance(log_interval_steps, int) or log_interval_steps <= 0:
+            raise ValueError(
+                f"log_interval_steps must be a positive int, got {log_interval_steps!r}"
+            )
+        if (
+            isinstance(buffer_size, int)
+            and isinstance(batch_size, int)
+            and buffer_size < batch_size
+        ):
+            raise ValueError(
+                f"buffer_size ({buffer_size}) must be at least batch_size ({batch_size})"
+            )
+        for name, lr in (
+            ("learning_rate", learning_rate),
+            ("critic_learning_rate", critic_learning_rate),
+            ("ent_coef_learning_rate", ent_coef_learning_rate),
+        ):
+            if isinstance(lr, (int, float)) and lr <= 0:
+                raise ValueError(f"{name} must be positive, got {lr}")
+        self._average_reward = AverageReward(r_bar_step_size, r_bar_estimator)
+        self.r_bar_step_size = float(r_bar_step_size)
+        self.r_bar_estimator = r_bar_estimator
+        self.log_interval_steps = log_interval_steps
+        self.critic_learning_rate = critic_learning_rate
+        self.ent_coef_learning_rate = ent_coef_learning_rate
+        self.step_metrics = StepMetrics()
+        self._last_log_step = 0
+        self._step_dump = False
+        self._train_stats: dict[str, list[float]] = defaultdict(list)
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            ent_coef=ent_coef,
+            target_update_interval=target_update_interval,
+            target_entropy=target_entropy,
+            use_sde=use_sde,
+            sde_sample_freq=sde_sample_freq,
+            use_sde_at_warmup=use_sde_at_warmup,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+        )
+        if not isinstance(self.action_space, spaces.Box):
+            raise TypeError(
+                f"ContinuingSAC needs a Box action space, got {type(self.action_space).__name__}"
+            )
+        if _init_setup_model:
+            self._setup_model()
+
+    # ------------------------------------------------------------------ set-up and state
+    @property
+    def r_bar(self) -> float:
+        """The current average-reward estimate R̄."""
+        return self._average_reward.value
+
+    @r_bar.setter
+    def r_bar(self, value: float) -> None:
+        self._average_reward.value = float(value)
+
+    @property
+    def online_average_reward(self) -> float:
+        """Mean learning reward over every step of this run so far (its online performance)."""
+        return self.step_metrics.online_average_reward
+
+    @property
+    def last_window(self) -> dict[str, float]:
+        """The values of the last logged window (``continuing/*`` keys and ``"step"``)."""
+        return self.step_metrics.last_window
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        self.critic_lr_schedule = FloatSchedule(
+            self.learning_rate if self.critic_learning_rate is None else self.critic_learning_rate
+        )
+        self.ent_coef_lr_schedule = FloatSchedule(
+            self.learning_rate
+            if self.ent_coef_learning_rate is None
+            else self.ent_coef_learning_rate
+        )
+        update_learning_rate(self.critic.optimizer, self.critic_lr_schedule(1))
+        if self.ent_coef_optimizer is not None:
+            update_learning_rate(self.ent_coef_optimizer, self.ent_coef_lr_schedule(1))
+        if self.step_metrics.n_envs != self.n_envs:
+            self.step_metrics = StepMetrics(self.n_envs)
+
+    def _update_learning_rate(
+        self, optimizers: list[th.optim.Optimizer] | th.optim.Optimizer
+    ) -> None:
+        """Actor, critics and temperature each follow their own schedule."""
+        progress = self._current_progress_remaining
+        self.logger.record("train/learning_rate", self.lr_schedule(progress))
+        update_learning_rate(self.actor.optimizer, self.lr_schedule(progress))
+        update_learning_rate(self.critic.optimizer, self.critic_lr_schedule(progress))
+        if self.ent_coef_optimizer is not None:
+            update_learning_rate(self.ent_coef_optimizer, self.ent_coef_lr_schedule(progress))
+
+    # ------------------------------------------------------------------ collecting experience
+    def _store_transition(
+        self,
+        replay_buffer: ReplayBuffer,
+        buffer_action: np.ndarray,
+        new_obs: np.ndarray | dict[str, np.ndarray],
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        """Store ``(s, a, r, s′, done=0)``; update R̄ and the step metrics.
+
+        ``new_obs`` is already the first observation after a reset (the VecEnv resets by
+        itself). After a state-based reset it is the next state; after a time-based reset the
+        next state is the pre-reset ``terminal_observation``.
+        """
+        vec_normalize = self._vec_normalize_env
+        if vec_normalize is not None:
+            new_obs_ = vec_normalize.get_original_obs()
+            reward_ = vec_normalize.get_original_reward()
+        else:
+            self._last_original_obs, new_obs_, reward_ = self._last_obs, new_obs, reward
+
+        _, truncated = reset_kinds(dones, infos)
+        next_obs = _copy_obs(new_obs_)
+        for i in np.flatnonzero(truncated):
+            terminal = infos[i].get("terminal_observation")
+            if terminal is None:
+                continue
+            if vec_normalize is not None:
+                terminal = vec_normalize.unnormalize_obs(terminal)
+            if isinstance(next_obs, dict):
+                for key in next_obs:
+                    next_obs[key][i] = terminal[key]
+            else:
+                next_obs[i] = terminal
+
+        replay_buffer.add(
+            self._last_original_obs,  # type: ignore[arg-type]
+            next_obs,  # type: ignore[arg-type]
+            buffer_action,
+            reward_,
+            np.zeros_like(dones, dtype=np.float32),  # continuing: there are no terminal states
+            infos,
+        )
+        self._average_reward.observe_rewards(reward_)  # R̄ ← (1 − α_R̄)·R̄ + α_R̄·r
+        self.step_metrics.observe(reward_, new_obs_, dones, infos)
+
+        self._last_obs = new_obs
+        if vec_normalize is not None:
+            self._last_original_obs = new_obs_
+
+    def _on_step(self) -> None:
+        super()._on_step()
+        if self.num_timesteps - self._last_log_step >= self.log_interval_steps:
+            self._log_window()
+
+    def _log_window(self) -> None:
+        self.step_metrics.record(
+            self.logger, self.num_timesteps, extra={"continuing/r_bar": self.r_bar}
+        )
+        self._last_log_step = self.num_timesteps
+        self._step_dump = True
+        try:
+            self.dump_logs()
+        finally:
+            self._step_dump = False
+
+    def dump_logs(self) -> None:
+        """Write the logs; SB3's episode-end schedule is replaced by the step schedule."""
+        if self._step_dump:
+            super().dump_logs()
+
+    # ------------------------------------------------------------------ learning
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
+        custom_logger = self._custom_logger
+        total_timesteps, callback = super()._setup_learn(
+            total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
+        )
+        if reset_num_timesteps:
+            self._last_log_step = 0
+        folder = self.logger.get_dir()
+        if not custom_logger and self.tensorboard_log is not None and folder is not None:
+            # SB3 writes TensorBoard only: add the CSV results file beside it.
+            self.logger.output_formats.append(make_output_format("csv", folder))
+            self._record_hyperparameters(folder)
+        return total_timesteps, callback
+
+    def learn(
+        self: SelfContinuingSAC,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "ContinuingSAC",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfContinuingSAC:
+        """Train for ``total_timesteps`` steps; ``log_interval`` is ignored (logging follows
+        ``log_interval_steps``)."""
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+    def hyperparameters(self) -> dict[str, Any]:
+        """Every constructor setting of this run as JSON-friendly values."""
+        skip = {"policy", "env", "_init_setup_model", "tensorboard_log", "verbose", "device"}
+        params: dict[str, Any] = {"algorithm": type(self).__name__}
+        for name in inspect.signature(type(self).__init__).parameters:
+            if name in skip or name == "self" or not hasattr(self, name):
+                continue
+            params[name] = _jsonable(getattr(self, name))
+        params["policy_class"] = self.policy_class.__name__
+        params["env"] = _env_id(self.env)
+        params["seed"] = self.seed
+        return params
+
+    def _record_hyperparameters(self, folder: str) -> None:
+        params = self.hyperparameters()
+        with open(os.path.join(folder, "hyperparameters.json"), "w") as f:
+            json.dump(params, f, indent=2, sort_keys=True)
+        hparams = {
+            k: v if isinstance(v, (int, float, str, bool)) else json.dumps(v)
+            for k, v in params.items()
+            if v is not None
+        }
+        self.logger.record(
+            "hparams",
+            HParam(hparams, {"continuing/avg_reward": 0.0}),
+            exclude=("stdout", "log", "json", "csv"),
+        )
+
+    def _log_train(self, key: str, value: float | th.Tensor) -> None:
+        """Collect a per-gradient-step value; the mean is recorded at the end of ``train``."""
+        self._train_stats[key].append(
+            float(value.item() if isinstance(value, th.Tensor) else value)
+        )
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        """SAC's update (same order as SB3) with the differential TD target, through hooks."""
+        self.policy.set_training_mode(True)
+        self._update_learning_rate([])
+        self._train_stats = defaultdict(list)
+
+        for gradient_step in range(gradient_steps):
+            replay_data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)  # type: ignore[union-attr]
+            replay_data = self._process_batch(replay_data)
+            if self.use_sde:
+                self.actor.reset_noise()
+
+            # Action by the current actor for the sampled state
+            actions_pi, log_prob = self.actor.action_log_prob(replay_data.observations)
+            log_prob = log_prob.reshape(-1, 1)
+            ent_coef = self._entropy_coef_step(log_prob)
+            self._log_train("train/ent_coef", ent_coef)
+
+            with th.no_grad():
+                target_q_values = self._critic_target(replay_data, ent_coef)
+            current_q_values = self.critic(replay_data.observations, replay_data.actions)
+            critic_loss = self._critic_loss(current_q_values, target_q_values)
+            self._log_train("train/critic_loss", critic_loss)
+            self.critic.optimizer.zero_grad()
+            critic_loss.backward()
+            self.critic.optimizer.step()
+            self._after_critic_step(replay_data, current_q_values, target_q_values)
+
+            actor_loss = self._actor_loss(replay_data, actions_pi, log_prob, ent_coef)
+            self._log_train("train/actor_loss", actor_loss)
+            self.actor.optimizer.zero_grad()
+            actor_loss.backward()
+            self.actor.optimizer.step()
+
+            if gradient_step % self.target_update_interval == 0:
+                self._update_targets()
+
+        self._n_updates += gradient_steps
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        for key, values in self._train_stats.items():
+            self.logger.record(key, float(np.mean(values)))
+
+    # ------------------------------------------------------------------ hooks of `train`
+    def _process_batch(self, replay_data: ReplayBufferSamples) -> ReplayBufferSamples:
+        """Hook: change a sampled batch before it is used (e.g. add RND's intrinsic reward)."""
+        return replay_data
+
+    def _entropy_coef_step(self, log_prob: th.Tensor) -> th.Tensor:
+        """Hook: return α for this step, after optimizing it when it is learned (SAC's rule
+        ``J(α) = E[−α·(log π + H̄)]``)."""
+        if self.ent_coef_optimizer is None or self.log_ent_coef is None:
+            return self.ent_coef_tensor
+        # Detach so the other losses do not move α (softlearning issue 60).
+        ent_coef = th.exp(self.log_ent_coef.detach())
+        assert isinstance(self.target_entropy, float)
+        ent_coef_loss = -(self.log_ent_coef * (log_prob + self.target_entropy).detach()).mean()
+        self._log_train("train/ent_coef_loss", ent_coef_loss)
+        if self._ent_coef_update_enabled():
+            self.ent_coef_optimizer.zero_grad()
+            ent_coef_loss.backward()
+            self.ent_coef_optimizer.step()
+        return ent_coef
+
+    def _ent_coef_update_enabled(self) -> bool:
+        """Hook: whether the temperature is optimized on this gradient step."""
+        return True
+
+    def _batch_rewards(self, replay_data: ReplayBufferSamples) -> th.Tensor:
+        """Hook: the rewards that enter the critic target (e.g. plus ``c_int·r_int``)."""
+        return replay_data.rewards
+
+    def _next_state_value(self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor) -> th.Tensor:
+        """``min_j Q̄_j(s′, a′) − α·log π(a′|s′)`` with ``a′ ~ π(·|s′)``."""
+        next_actions, next_log_prob = self.actor.action_log_prob(replay_data.next_observations)
+        next_q_values = th.cat(
+            self.critic_target(replay_data.next_observations, next_actions), dim=1
+        )
+        next_q_values, _ = th.min(next_q_values, dim=1, keepdim=True)
+        return next_q_values - ent_coef * next_log_prob.reshape(-1, 1)
+
+    def _critic_target(self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor) -> th.Tensor:
+        """Hook: the differential TD target ``y = r − R̄ + γ·(min_j Q̄_j(s′,a′) − α·log π(a′|s′))``
+        (paper, equation of J(φ_i) in section 3). ``done`` is always 0 in a continuing task."""
+        rewards = self._batch_rewards(replay_data)
+        return rewards - self.r_bar + self.gamma * self._next_state_value(replay_data, ent_coef)
+
+    def _critic_loss(
+        self, current_q_values: tuple[th.Tensor, ...], target_q_values: th.Tensor
+    ) -> th.Tensor:
+        """Hook: ``½·Σ_i MSE(Q_i(s, a), y)``."""
+        loss = 0.5 * sum(F.mse_loss(current_q, target_q_values) for current_q in current_q_values)
+        assert isinstance(loss, th.Tensor)
+        return loss
+
+    def _after_critic_step(
+        self,
+        replay_data: ReplayBufferSamples,
+        current_q_values: tuple[th.Tensor, ...],
+        target_q_values: th.Tensor,
+    ) -> None:
+        """Hook after the critic step; moves R̄ by the mean TD error for ``r_bar_estimator="td"``."""
+        if self._average_reward.estimator == "td":
+            # δ = y − Q(s, a), y computed with the current R̄ (value-based reward centering)
+            q_mean = th.stack([q.detach() for q in current_q_values]).mean(dim=0)
+            self._average_reward.observe_td_errors(float((target_q_values - q_mean).mean()))
+
+    def _actor_loss(
+        self,
+        replay_data: ReplayBufferSamples,
+        actions_pi: th.Tensor,
+        log_prob: th.Tensor,
+        ent_coef: th.Tensor,
+    ) -> th.Tensor:
+        """Hook: ``E[α·log π(a|s) − min_j Q_j(s, a)]``, ``a ~ π(·|s)`` (the negated J(θ))."""
+        q_values_pi = th.cat(self.critic(replay_data.observations, actions_pi), dim=1)
+        min_qf_pi, _ = th.min(q_values_pi, dim=1, keepdim=True)
+        return (ent_coef * log_prob - min_qf_pi).mean()
+
+    def _update_targets(self) -> None:
+        """Hook: Polyak update of the target critics."""
+        polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+        polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
+
+
+def _copy_obs(obs: np.ndarray | dict[str, np.ndarray]) -> np.ndarray | dict[str, np.ndarray]:
+    if isinstance(obs, dict):
+        return {k: np.array(v, copy=True) for k, v in obs.items()}
+    return np.array(obs, copy=True)
+
+
+def _jsonable(value: Any) -> Any:
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, type):
+        return value.__name__
+    return repr(value)
+
+
+def _env_id(env: Any) -> str | None:
+    try:
+        spec = env.get_attr("spec", indices=0)[0]
+        return spec.id if spec is not None else None
+    except Exception:  # a custom VecEnv without specs
+        return None

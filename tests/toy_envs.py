@@ -1,0 +1,37 @@
+"""Tiny hand-made tasks whose every observation is known, for exact checks of stored transitions."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+
+class CountingEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Observation ``[step count since reset, resets so far]``; reward ``reward``; the task
+    reports ``terminated`` (a state-based reset) every ``terminate_every`` steps if set."""
+
+    def __init__(self, reward: float = 1.0, terminate_every: int | None = None) -> None:
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(2,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.reward = reward
+        self.terminate_every = terminate_every
+        self.t = 0
+        self.resets = -1
+
+    def _obs(self) -> np.ndarray:
+        return np.array([self.t, self.resets], dtype=np.float32)
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self.t = 0
+        self.resets += 1
+        return self._obs(), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        self.t += 1
+        terminated = self.terminate_every is not None and self.t % self.terminate_every == 0
+        return self._obs(), self.reward, terminated, False, {"original_reward": 2 * self.reward}
