@@ -1,0 +1,154 @@
+"""The task registry behind :func:`make_env`.
+
+Every continuing task is described once by a :class:`TaskSpec` and registered under two names,
+``NAME-reset`` (time-based embodiment resets every ``reset_period`` steps, reported as
+``truncated``) and ``NAME-noreset`` (no time limit at all). State-based resets (a fall) stay in
+both and are reported as ``terminated``; the learner decides what to do with them.
+
+Each name is also a registered Gymnasium id, so ``gymnasium.make("ContinuingReacher-noreset")``
+works once :mod:`wrappers` has been imported.
+
+This module imports neither Stable-Baselines3 nor torch.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+
+RESET_SUFFIX = "-reset"
+NORESET_SUFFIX = "-noreset"
+
+_ASSETS = Path(__file__).resolve().parent / "assets"
+
+
+def asset_path(filename: str) -> str:
+    """Absolute path of a MuJoCo model shipped in ``wrappers/assets`` (works after any install).
+
+    :param filename: a file name such as ``"corridor_ant.xml"``.
+    :raises ValueError: if no such asset ships with the package.
+    """
+    path = _ASSETS / filename
+    if not path.is_file():
+        shipped = sorted(p.name for p in _ASSETS.glob("*.xml"))
+        raise ValueError(f"no asset {filename!r} in {_ASSETS}; shipped: {', '.join(shipped)}")
+    return str(path)
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """Description of one continuing task.
+
+    :param name: base name, e.g. ``"ContinuingReacher"``; registered as ``name-reset`` and
+        ``name-noreset``.
+    :param make: factory ``make(**kwargs) -> gym.Env`` that builds the task *without* a time
+        limit (the registry adds ``TimeLimit`` for ``-reset``).
+    :param reset_period: steps between time-based embodiment resets of the ``-reset`` version.
+    :param base_task: the stock task it derives from (for :func:`list_tasks`).
+    :param paper_name: the task's name in the paper.
+    :param reset_penalty: reward added on the step of a state-based reset (0 if none).
+    :param default_kwargs: keyword arguments passed to ``make`` unless overridden.
+    """
+
+    name: str
+    make: Callable[..., gym.Env]
+    reset_period: int
+    base_task: str
+    paper_name: str = ""
+    reset_penalty: float = 0.0
+    default_kwargs: dict[str, Any] = field(default_factory=dict)
+
+
+_TASKS: dict[str, TaskSpec] = {}
+
+
+def register_task(spec: TaskSpec) -> None:
+    """Add a task to the registry and register its two Gymnasium ids."""
+    if spec.name in _TASKS:
+        raise ValueError(f"task {spec.name!r} is already registered")
+    if spec.reset_period <= 0:
+        raise ValueError(f"reset_period of {spec.name!r} must be positive, got {spec.reset_period}")
+    _TASKS[spec.name] = spec
+    for suffix, max_steps in ((RESET_SUFFIX, spec.reset_period), (NORESET_SUFFIX, None)):
+        env_id = spec.name + suffix
+        if env_id not in gym.registry:
+            gym.register(
+                id=env_id,
+                entry_point=_entry_point,
+                max_episode_steps=max_steps,
+                kwargs={"task": spec.name},
+                disable_env_checker=True,
+            )
+
+
+def _entry_point(**kwargs: Any) -> gym.Env:
+    spec = _TASKS[kwargs.pop("task")]
+    return spec.make(**{**spec.default_kwargs, **kwargs})
+
+
+def task_names() -> list[str]:
+    """Every valid :func:`make_env` name, sorted."""
+    return sorted(n + s for n in _TASKS for s in (RESET_SUFFIX, NORESET_SUFFIX))
+
+
+def get_spec(name: str) -> tuple[TaskSpec, bool]:
+    """Return ``(spec, with_time_resets)`` for a full task name, or raise ``ValueError``."""
+    for suffix, with_resets in ((RESET_SUFFIX, True), (NORESET_SUFFIX, False)):
+        if name.endswith(suffix) and name[: -len(suffix)] in _TASKS:
+            return _TASKS[name[: -len(suffix)]], with_resets
+    valid = task_names()
+    close = difflib.get_close_matches(name, valid, n=1, cutoff=0.5)
+    hint = f" Did you mean {close[0]!r}?" if close else ""
+    raise ValueError(f"unknown task {name!r}.{hint} Valid names: {', '.join(valid)}")
+
+
+def make_env(name: str, **kwargs: Any) -> gym.Env:
+    """Build a continuing task by name.
+
+    ``NAME-reset`` has time-based embodiment resets every ``reset_period`` steps (Gymnasium's
+    ``TimeLimit``, reported as ``truncated``); ``NAME-noreset`` never truncates. Keyword
+    arguments go to the task's constructor.
+
+    >>> from wrappers import make_env
+    >>> env = make_env("ContinuingReacher-noreset")
+    >>> obs, info = env.reset(seed=0)
+
+    :param name: a name from :func:`task_names`, e.g. ``"ContinuingReacher-noreset"``.
+    :raises ValueError: for an unknown name; the message lists the valid ones and the closest.
+    """
+    get_spec(name)  # validates and explains
+    return gym.make(name, **kwargs)
+
+
+def list_tasks() -> list[dict[str, Any]]:
+    """One row per registered name: name, base task, reset period, penalty, spaces' shapes."""
+    rows = []
+    for full in task_names():
+        spec, with_resets = get_spec(full)
+        env = make_env(full)
+        try:
+            rows.append(
+                {
+                    "name": full,
+                    "paper_name": spec.paper_name,
+                    "base_task": spec.base_task,
+                    "reset_period": spec.reset_period if with_resets else None,
+                    "reset_penalty": spec.reset_penalty,
+                    "observation_shape": _shape(env.observation_space),
+                    "action_shape": _shape(env.action_space),
+                }
+            )
+        finally:
+            env.close()
+    return rows
+
+
+def _shape(space: gym.Space) -> Any:
+    if isinstance(space, gym.spaces.Dict):
+        return {k: _shape(v) for k, v in space.spaces.items()}
+    return tuple(space.shape) if space.shape is not None else None
