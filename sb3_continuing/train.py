@@ -1,0 +1,413 @@
+"""Train one run from an rl-zoo style config: ``python -m sb3_continuing.train``.
+
+.. code-block:: bash
+
+    python -m sb3_continuing.train --env ContinuingReacher-noreset \\
+        -conf zoo_configs/continuing_sac.yml --seed 0 -n 100000 --log-dir runs
+    python -m sb3_continuing.train --env ContinuingHopper-reset --algo sac --preset paper \\
+        -params learning_starts:5000 "policy_kwargs:dict(net_arch=[64, 64])"
+
+Flags keep rl-baselines3-zoo's names where they exist (``--env``, ``-conf/--conf-file``,
+``--algo``, ``--seed``, ``-n/--n-timesteps``, ``-f/--log-folder`` (alias of ``--log-dir``),
+``-params/--hyperparams``, ``--progress``, ``--eval-freq``, ``--eval-episodes``).
+
+Why not rl_zoo3's ``ExperimentManager``: it runs ``policy_kwargs``, ``normalize`` and
+``monitor_kwargs`` strings through ``eval`` and executes ``.py`` configs
+(``rl_zoo3/exp_manager.py``), its algorithm table ``ALGOS`` is closed, and its tuning
+objective is an episodic evaluation return. This module is the smallest runner that keeps its
+conventions instead: the run folder ``{log_dir}/{algo}/{env}_{N}`` with N one more than the
+latest, the resolved hyper-parameters in ``config.yml`` and the command line in ``args.yml``,
+and the model saved at the end. Each run folder holds
+
+- ``config.yml``: the resolved config (:meth:`~sb3_continuing.config.RunConfig.to_dict`),
+  which :func:`load_run_dir_config` reads back;
+- ``progress.csv`` and TensorBoard event files (``continuing/*``, ``train/*``, ``time/*``);
+- ``hyperparameters.json`` (every constructor setting of the model);
+- ``model.zip``.
+
+The run logic is :func:`run_experiment` (importable; the tuner and the sweep call it) and the
+model set-up :func:`build_model`; argument parsing is :func:`parse_args`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.logger import configure
+
+from sb3_continuing.cli import ArgumentParser, run_main, wants_verbose
+from sb3_continuing.config import (
+    ALGOS,
+    ConfigError,
+    RunConfig,
+    algo_class,
+    import_by_name,
+    load_run_config,
+    load_yaml,
+    parse_hyperparams_overrides,
+)
+
+PROG = "python -m sb3_continuing.train"
+LOG_FORMATS_CLI: tuple[str, ...] = ("stdout", "csv", "tensorboard")
+LOG_FORMATS_QUIET: tuple[str, ...] = ("csv", "tensorboard")
+
+#: ``on_window(step, online_average_reward) -> keep_going`` hook called after each window.
+WindowHook = Callable[[int, float], bool]
+
+
+@dataclass
+class RunResult:
+    """What a finished (or stopped) run leaves behind.
+
+    :param run_dir: the run folder.
+    :param online_average_reward: mean learning reward over every step of the run.
+    :param last_window: the last logged window's values (with ``"step"``).
+    :param num_timesteps: steps taken.
+    :param stopped: True if ``on_window`` stopped the run early.
+    :param model: the trained model.
+    """
+
+    run_dir: Path
+    online_average_reward: float
+    last_window: dict[str, float]
+    num_timesteps: int
+    stopped: bool = False
+    model: BaseAlgorithm | None = field(default=None, repr=False)
+
+
+def next_run_dir(parent: str | Path, name: str) -> Path:
+    """rl-zoo's ``{parent}/{name}_{N}`` with N one more than the latest existing."""
+    parent = Path(parent)
+    latest = 0
+    if parent.is_dir():
+        pattern = re.compile(rf"^{re.escape(name)}_(\d+)$")
+        for child in parent.iterdir():
+            match = pattern.match(child.name)
+            if match and child.is_dir():
+                latest = max(latest, int(match.group(1)))
+    return parent / f"{name}_{latest + 1}"
+
+
+def _make_env(config: RunConfig) -> Any:
+    from wrappers import make_env
+
+    env = make_env(config.env, **config.env_kwargs)
+    for name, kwargs in config.env_wrapper:
+        env = import_by_name(name, f"{config.source}: env_wrapper")(env, **kwargs)
+    return env
+
+
+def build_model(config: RunConfig, verbose: int = 0) -> BaseAlgorithm:
+    """The model of a config, on a fresh copy of its task (no logger attached yet).
+
+    :param config: a resolved config; its ``seed`` must be set.
+    :param verbose: SB3 verbosity.
+    """
+    cls = algo_class(config.algo)
+    env = _make_env(config)
+    return cls(config.policy, env, seed=config.seed, verbose=verbose, **config.model_kwargs())
+
+
+class _WindowWatcher(BaseCallback):
+    """Calls ``on_window`` whenever a new logging window has been recorded."""
+
+    def __init__(self, source: Callable[[], Any], on_window: WindowHook) -> None:
+        super().__init__()
+        self._source = source
+        self._on_window = on_window
+        self._last_step = -1.0
+        self.stopped = False
+
+    def _on_step(self) -> bool:
+        metrics = self._source()
+        step = metrics.last_window.get("step", -1.0)
+        if step > self._last_step:
+            self._last_step = step
+            if not self._on_window(int(step), float(metrics.online_average_reward)):
+                self.stopped = True
+                return False
+        return True
+
+
+def _config_callbacks(config: RunConfig, run_dir: Path) -> list[BaseCallback]:
+    callbacks = []
+    for name, kwargs in config.callback:
+        cls = import_by_name(name, f"{config.source}: callback")
+        callbacks.append(cls(**kwargs))
+    return callbacks
+
+
+def video_callback(every_steps: int, run_dir: Path) -> BaseCallback:
+    """``sb3_continuing.video.VideoRecorderCallback`` writing into ``run_dir/videos``."""
+    if every_steps <= 0:
+        raise ValueError(f"--video-every must be a positive number of steps, got {every_steps}")
+    try:
+        from sb3_continuing.video import VideoRecorderCallback
+    except ImportError as exc:
+        raise ConfigError(
+            f"--video-every needs sb3_continuing.video.VideoRecorderCallback ({exc})"
+        ) from None
+    cb: BaseCallback = VideoRecorderCallback(every_steps, video_dir=str(run_dir / "videos"))
+    return cb
+
+
+def write_run_files(config: RunConfig, run_dir: Path, model: BaseAlgorithm | None = None) -> None:
+    """``config.yml`` (resolved config) and, for a model with ``hyperparameters()``, its JSON."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    with (run_dir / "config.yml").open("w") as f:
+        yaml.safe_dump(config.to_dict(), f, sort_keys=False)
+    hyper = getattr(model, "hyperparameters", None)
+    if callable(hyper):
+        with (run_dir / "hyperparameters.json").open("w") as f:
+            json.dump(hyper(), f, indent=2, sort_keys=True, default=str)
+
+
+def load_run_dir_config(run_dir: str | Path) -> RunConfig:
+    """The :class:`~sb3_continuing.config.RunConfig` stored in a run folder's ``config.yml``."""
+    path = Path(run_dir) / "config.yml"
+    return RunConfig.from_dict(load_yaml(path), str(path))
+
+
+def run_experiment(
+    config: RunConfig,
+    log_dir: str | Path = "runs",
+    run_dir: str | Path | None = None,
+    *,
+    progress_bar: bool = False,
+    video_every: int | None = None,
+    callbacks: Sequence[BaseCallback] = (),
+    on_window: WindowHook | None = None,
+    log_formats: Sequence[str] = LOG_FORMATS_QUIET,
+    save_model: bool = True,
+    verbose: int = 0,
+) -> RunResult:
+    """Train one run and write its folder.
+
+    >>> from sb3_continuing.config import load_run_config
+    >>> cfg = load_run_config("ContinuingReacher-noreset", n_timesteps=200, seed=0, hyperparams={
+    ...     "learning_starts": 50, "batch_size": 32, "log_interval_steps": 100,
+    ...     "policy_kwargs": {"net_arch": [32, 32]}})
+    >>> result = run_experiment(cfg, log_dir="/tmp/sb3c_doctest")  # doctest: +SKIP
+    >>> sorted(p.name for p in result.run_dir.iterdir())  # doctest: +SKIP
+    ['config.yml', 'events.out...', 'hyperparameters.json', 'model.zip', 'progress.csv']
+
+    :param config: the resolved config (its seed is drawn if None, and recorded).
+    :param log_dir: parent of ``{algo}/{env}_{N}`` when ``run_dir`` is None.
+    :param run_dir: the run folder itself (the sweep names it by setting and seed).
+    :param progress_bar: show SB3's progress bar.
+    :param video_every: record a video every this many steps (``sb3_continuing.video``).
+    :param callbacks: further callbacks (e.g. a checkpointer).
+    :param on_window: called after every logging window with ``(step, online average so
+        far)``; returning False stops the run (the tuner's pruning hook).
+    :param log_formats: SB3 logger formats.
+    :param save_model: write ``model.zip`` at the end.
+    :param verbose: SB3 verbosity.
+    :raises ValueError: for bad input (unknown task, bad values...).
+    """
+    if config.n_timesteps <= 0:
+        raise ValueError(f"n_timesteps must be positive, got {config.n_timesteps}")
+    if config.seed is None:
+        config.seed = int(np.random.SeedSequence().generate_state(1)[0] % (2**31 - 1))
+    folder = (
+        Path(run_dir)
+        if run_dir is not None
+        else next_run_dir(Path(log_dir) / config.algo, config.env)
+    )
+    model = build_model(config, verbose=verbose)
+    folder.mkdir(parents=True, exist_ok=True)
+    model.set_logger(configure(str(folder), list(log_formats)))
+    write_run_files(config, folder, model)
+
+    all_callbacks: list[BaseCallback] = []
+    metrics: Any = model
+    learn_kwargs: dict[str, Any] = {}
+    if config.algo == "sac":
+        from sb3_continuing.step_metrics import ContinuingMetricsCallback
+
+        interval = int(config.hyperparams.get("log_interval_steps", 1000))
+        metrics = ContinuingMetricsCallback(log_interval_steps=interval)
+        all_callbacks.append(metrics)
+        learn_kwargs["log_interval"] = None  # no episode-end dumps between the step schedule
+    all_callbacks += _config_callbacks(config, folder)
+    if video_every:
+        all_callbacks.append(video_callback(video_every, folder))
+    all_callbacks += list(callbacks)
+    watcher = None
+    if on_window is not None:
+        watcher = _WindowWatcher(lambda: metrics, on_window)
+        all_callbacks.append(watcher)
+
+    start = time.time()
+    model.learn(
+        config.n_timesteps,
+        callback=CallbackList(all_callbacks),
+        progress_bar=progress_bar,
+        **learn_kwargs,
+    )
+    if save_model:
+        model.save(str(folder / "model.zip"))
+    model.logger.close()
+    env = model.get_env()
+    if env is not None:
+        env.close()
+    result = RunResult(
+        run_dir=folder,
+        online_average_reward=float(metrics.online_average_reward),
+        last_window=dict(metrics.last_window),
+        num_timesteps=int(model.num_timesteps),
+        stopped=bool(watcher is not None and watcher.stopped),
+        model=model,
+    )
+    if verbose:
+        print(
+            f"run {folder}: {result.num_timesteps} steps in {time.time() - start:.1f} s, "
+            f"online average reward {result.online_average_reward:.4f}"
+        )
+    return result
+
+
+# --------------------------------------------------------------------------------- the CLI
+def build_parser() -> ArgumentParser:
+    """The training command's arguments (rl-zoo's flag names where they exist)."""
+    p = ArgumentParser(prog=PROG, description="Train continuing SAC or SAC from a zoo config.")
+    p.add_argument("--env", required=True, help="task name, e.g. ContinuingReacher-noreset")
+    p.add_argument(
+        "-conf",
+        "--conf-file",
+        dest="conf_file",
+        default=None,
+        help="hyper-parameter YAML (default zoo_configs/{algo}.yml)",
+    )
+    p.add_argument("--algo", default="continuing_sac", choices=ALGOS)
+    p.add_argument("--seed", type=int, default=None, help="random seed (default: drawn)")
+    p.add_argument(
+        "-n",
+        "--n-timesteps",
+        dest="n_timesteps",
+        type=int,
+        default=None,
+        help="override the config's n_timesteps",
+    )
+    p.add_argument(
+        "--log-dir",
+        "-f",
+        "--log-folder",
+        dest="log_dir",
+        default="runs",
+        help="runs go to LOG_DIR/{algo}/{env}_{N}",
+    )
+    p.add_argument("--preset", default=None, help="hyper-parameter preset (paper, authors_code...)")
+    p.add_argument(
+        "--video-every",
+        dest="video_every",
+        type=int,
+        default=None,
+        help="record a video every N steps",
+    )
+    p.add_argument(
+        "--eval-freq",
+        dest="eval_freq",
+        type=int,
+        default=0,
+        help="deployed evaluation every N steps on a separate copy with resets",
+    )
+    p.add_argument("--eval-episodes", dest="eval_episodes", type=int, default=5)
+    p.add_argument(
+        "--eval-env",
+        dest="eval_env",
+        default=None,
+        help="task of the deployed evaluation (default: the -reset version)",
+    )
+    p.add_argument(
+        "-params",
+        "--hyperparams",
+        dest="hyperparams",
+        nargs="+",
+        default=None,
+        metavar="KEY:VALUE",
+        help="override hyper-parameters, e.g. learning_starts:50",
+    )
+    p.add_argument("--progress", action="store_true", help="show a progress bar")
+    p.add_argument("--verbose", action="store_true", help="tracebacks for errors")
+    return p
+
+
+def parse_args(argv: Sequence[str] | None = None) -> Any:
+    """Parse and check the command line (bad values raise ``ValueError``)."""
+    args = build_parser().parse_args(argv)
+    if args.n_timesteps is not None and args.n_timesteps <= 0:
+        raise ValueError(f"-n/--n-timesteps must be positive, got {args.n_timesteps}")
+    if args.seed is not None and args.seed < 0:
+        raise ValueError(f"--seed must be >= 0, got {args.seed}")
+    if args.eval_freq < 0 or args.eval_episodes <= 0:
+        raise ValueError("--eval-freq must be >= 0 and --eval-episodes > 0")
+    return args
+
+
+def config_from_args(args: Any) -> RunConfig:
+    """The resolved config of a parsed command line."""
+    from wrappers import get_spec
+
+    get_spec(args.env)  # unknown task: the registry's message lists the valid names
+    config = load_run_config(
+        args.env,
+        args.conf_file,
+        args.algo,
+        preset=args.preset,
+        hyperparams=parse_hyperparams_overrides(args.hyperparams),
+        n_timesteps=args.n_timesteps,
+        seed=args.seed,
+    )
+    if args.eval_freq:
+        eval_env = args.eval_env or re.sub(r"-noreset$", "-reset", args.env)
+        get_spec(eval_env)
+        config.callback.append(
+            (
+                "sb3_continuing.evaluation.DeployedEvalCallback",
+                {
+                    "eval_env": eval_env,
+                    "eval_every_steps": args.eval_freq,
+                    "n_episodes": args.eval_episodes,
+                },
+            )
+        )
+    return config
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``python -m sb3_continuing.train``."""
+
+    def body() -> int:
+        args = parse_args(argv)
+        config = config_from_args(args)
+        result = run_experiment(
+            config,
+            log_dir=args.log_dir,
+            progress_bar=args.progress,
+            video_every=args.video_every,
+            log_formats=LOG_FORMATS_CLI,
+            verbose=1,
+        )
+        with (result.run_dir / "args.yml").open("w") as f:
+            yaml.safe_dump(vars(args), f)
+        print(f"Log path: {result.run_dir}")
+        return 0
+
+    return run_main(PROG, body, wants_verbose(argv))
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    sys.exit(main())
