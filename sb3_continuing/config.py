@@ -301,6 +301,32 @@ def check_keys(entry: Mapping[str, Any], algo: str, where: str) -> None:
             raise ConfigError(f"{where}: unknown key {key!r} for algo {algo!r}{hint}")
 
 
+def policy_keywords(algo: str, policy: str) -> set[str] | None:
+    """Keywords of the policy class behind ``policy`` (None if unknown or it takes ``**kwargs``)."""
+    cls: Any = algo_class(algo)
+    policy_cls = getattr(cls, "policy_aliases", {}).get(policy)
+    if policy_cls is None:
+        return None
+    params = inspect.signature(policy_cls.__init__).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        return None
+    return set(params) - {"self", "observation_space", "action_space", "lr_schedule"}
+
+
+def check_policy_kwargs(
+    policy_kwargs: Mapping[str, Any], algo: str, policy: str, where: str
+) -> None:
+    """Raise :class:`ConfigError` naming a ``policy_kwargs`` key the policy does not take."""
+    allowed = policy_keywords(algo, policy)
+    if allowed is None:
+        return
+    for key in policy_kwargs:
+        if key not in allowed:
+            close = difflib.get_close_matches(key, sorted(allowed), n=1, cutoff=0.6)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ConfigError(f"{where}: unknown policy_kwargs key {key!r} for {policy}{hint}")
+
+
 # Value checks: (predicate, description). Only numeric keys the user commonly sets.
 _INT_KEYS = {
     "n_timesteps",
@@ -632,6 +658,12 @@ def load_run_config(
         merged["policy_kwargs"] = to_data(
             parse_policy_kwargs(merged["policy_kwargs"], f"{where}: {entry_key}.policy_kwargs")
         )
+        check_policy_kwargs(
+            merged["policy_kwargs"],
+            algo,
+            str(merged.get("policy", "MlpPolicy")),
+            f"{where}: {entry_key}.policy_kwargs",
+        )
     cfg = RunConfig(
         algo=algo,
         env=env,
@@ -684,7 +716,7 @@ SWITCHES: dict[str, Switch] = {
     "target_entropy": Switch("target entropy H̄ (a number)", _kw("target_entropy")),
     "ent_coef_learning_rate": Switch("temperature step size", _kw("ent_coef_learning_rate")),
     # interventions (paper sections 4-5, appendix)
-    "net_norm": Switch("'layer_norm' or 'pnorm' in the networks", _pkw("net_norm")),
+    "net_norm": Switch("'layer' (layer norm) or 'pnorm' in the critic", _pkw("net_norm")),
     "norm_actor": Switch("also normalize the actor (else critic only)", _pkw("norm_actor")),
     "alpha_toggle": Switch("α̃-toggle on/off", _kw("alpha_toggle")),
     "alpha_tilde": Switch("the fixed temperature α̃ of the toggle", _kw("alpha_tilde")),
