@@ -125,26 +125,44 @@ def make_env(name: str, **kwargs: Any) -> gym.Env:
     return gym.make(name, **kwargs)
 
 
-def list_tasks() -> list[dict[str, Any]]:
-    """One row per registered name: name, base task, reset period, penalty, spaces' shapes."""
+def list_tasks(pattern: str | None = None) -> list[dict[str, Any]]:
+    """One row per registered name: name, paper name, base task, reset period, penalty, shapes.
+
+    ``reset_period`` is ``None`` for ``-noreset`` names. Each base task is built once (both of
+    its names share the spaces) to read its observation and action shapes; a ``Dict`` space's
+    shape is a dict of its parts' shapes.
+
+    >>> from wrappers import list_tasks
+    >>> row = list_tasks("ContinuingReacher-reset")[0]
+    >>> row["reset_period"], row["observation_shape"], row["action_shape"]
+    (50, (10,), (2,))
+
+    :param pattern: keep only names that contain this text (case-insensitive).
+    """
     rows = []
+    shapes: dict[str, tuple[Any, Any]] = {}
     for full in task_names():
+        if pattern is not None and pattern.lower() not in full.lower():
+            continue
         spec, with_resets = get_spec(full)
-        env = make_env(full)
-        try:
-            rows.append(
-                {
-                    "name": full,
-                    "paper_name": spec.paper_name,
-                    "base_task": spec.base_task,
-                    "reset_period": spec.reset_period if with_resets else None,
-                    "reset_penalty": spec.reset_penalty,
-                    "observation_shape": _shape(env.observation_space),
-                    "action_shape": _shape(env.action_space),
-                }
-            )
-        finally:
-            env.close()
+        if spec.name not in shapes:
+            env = spec.make(**spec.default_kwargs)
+            try:
+                shapes[spec.name] = (_shape(env.observation_space), _shape(env.action_space))
+            finally:
+                env.close()
+        obs_shape, act_shape = shapes[spec.name]
+        rows.append(
+            {
+                "name": full,
+                "paper_name": spec.paper_name,
+                "base_task": spec.base_task,
+                "reset_period": spec.reset_period if with_resets else None,
+                "reset_penalty": spec.reset_penalty,
+                "observation_shape": obs_shape,
+                "action_shape": act_shape,
+            }
+        )
     return rows
 
 

@@ -1,3 +1,10 @@
-"""Task definitions; importing this package registers every task with :mod:`wrappers.registry`."""
+"""Task definitions; importing this package registers every task with :mod:`wrappers.registry`.
 
-from wrappers.tasks import locomotion, reacher  # noqa: F401
+One module per task family, one import line per module (sorted), so that engineers adding task
+modules each add a line.
+"""
+
+from wrappers.tasks import corridor_ant as corridor_ant
+from wrappers.tasks import locomotion as locomotion
+from wrappers.tasks import reacher as reacher
+from wrappers.tasks import sparse as sparse
