@@ -4,6 +4,7 @@ One module per task family, one import line per module (sorted), so that enginee
 modules each add a line.
 """
 
+from wrappers.tasks import ball_pull_up as ball_pull_up
 from wrappers.tasks import corridor_ant as corridor_ant
 from wrappers.tasks import locomotion as locomotion
 from wrappers.tasks import reacher as reacher
