@@ -49,12 +49,18 @@ from stable_baselines3.common.utils import FloatSchedule, polyak_update, update_
 from stable_baselines3.sac.policies import SACPolicy
 
 from sb3_continuing.average_reward import AverageReward
+from sb3_continuing.interventions import InterventionsMixin
+from sb3_continuing.policies import (
+    ContinuingCnnPolicy,
+    ContinuingMultiInputPolicy,
+    ContinuingSACPolicy,
+)
 from sb3_continuing.step_metrics import StepMetrics, reset_kinds
 
 SelfContinuingSAC = TypeVar("SelfContinuingSAC", bound="ContinuingSAC")
 
 
-class ContinuingSAC(SAC):
+class ContinuingSAC(InterventionsMixin, SAC):
     """Soft Actor-Critic for continuing tasks (no terminations, optionally no time-based resets).
 
     Paper: Farrahi & Mahmood, *Learning Without Time-Based Embodiment Resets in Soft
@@ -77,9 +83,38 @@ class ContinuingSAC(SAC):
         paper: 1e-4).
     :param ent_coef_learning_rate: learning rate of the temperature α (``None``:
         ``learning_rate``; paper: 1e-4, α̃-toggle section: 1e-3).
+
+    Interventions and diagnostics (sections 4–5, appendix; all off by default, see
+    ``docs/interventions.md``; layer norm and pnorm are ``policy_kwargs``: ``net_norm``,
+    ``norm_actor``):
+
+    :param alpha_toggle: the α̃-toggle (algorithm 1): α̃ in the policy objective and paused
+        temperature updates while the newest period's mean reward is ≤ the previous one's.
+    :param alpha_tilde: α̃ (paper: 0.02).
+    :param alpha_toggle_period: steps per performance period of the toggle (paper: 100).
+    :param q_scaled_objective: policy objective ``E[Q/η_Q − α̂·log π/|A|]``; ``None``: on
+        exactly when ``alpha_toggle`` is.
+    :param rnd_coef: ``c_int`` of online RND (appendix A.1; paper: 0.3, 1, 3); ``None``: off.
+    :param rnd_kwargs: overrides of RND's networks and optimizer (``sb3_continuing.rnd``).
+    :param network_reset_interval: re-initialize actor and critics every this many steps
+        (paper: 5000, 10000, 20000); ``None``: off.
+    :param network_reset_variant: ``"keep_alpha"``, ``"alpha"`` (α ~ U[0.01, 1], not tuned)
+        or ``"target_entropy"`` (H̄ ~ U[−|A|, 0.675·|A|]).
+    :param reward_action_penalty: τ of the reward penalty ``−τ·‖a‖²`` (paper: 1e-5 … 1).
+    :param policy_action_penalty: λ of the policy-loss penalty ``λ·‖a‖₂`` (paper: 1e-6 … 0.1).
+    :param policy_objective: ``"sac"``, ``"no_entropy"`` or ``"entropy_only"`` (section 4).
+    :param critic_mode: ``"learned"``, ``"fixed"`` (never trained) or ``"reinitialized"``
+        (re-drawn every gradient step), section 4.
+    :param mu_tilde: with ``sigma_tilde``: collect with ``a = tanh(x)``, ``x ~ N(μ̃, σ̃)``.
+    :param sigma_tilde: σ̃ of the fixed behaviour.
     """
 
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = dict(SAC.policy_aliases)
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        **SAC.policy_aliases,
+        "MlpPolicy": ContinuingSACPolicy,
+        "CnnPolicy": ContinuingCnnPolicy,
+        "MultiInputPolicy": ContinuingMultiInputPolicy,
+    }
 
     def __init__(
         self,
@@ -114,6 +149,20 @@ class ContinuingSAC(SAC):
         log_interval_steps: int = 1000,
         critic_learning_rate: float | Schedule | None = None,
         ent_coef_learning_rate: float | Schedule | None = None,
+        alpha_toggle: bool = False,
+        alpha_tilde: float = 0.02,
+        alpha_toggle_period: int = 100,
+        q_scaled_objective: bool | None = None,
+        rnd_coef: float | None = None,
+        rnd_kwargs: dict[str, Any] | None = None,
+        network_reset_interval: int | None = None,
+        network_reset_variant: str = "keep_alpha",
+        reward_action_penalty: float = 0.0,
+        policy_action_penalty: float = 0.0,
+        policy_objective: str = "sac",
+        critic_mode: str = "learned",
+        mu_tilde: float | None = None,
+        sigma_tilde: float | None = None,
         _init_setup_model: bool = True,
     ) -> None:
         if not isinstance(log_interval_steps, int) or log_interval_steps <= 0:
@@ -178,6 +227,22 @@ class ContinuingSAC(SAC):
             raise TypeError(
                 f"ContinuingSAC needs a Box action space, got {type(self.action_space).__name__}"
             )
+        self._configure_interventions(
+            alpha_toggle=alpha_toggle,
+            alpha_tilde=alpha_tilde,
+            alpha_toggle_period=alpha_toggle_period,
+            q_scaled_objective=q_scaled_objective,
+            rnd_coef=rnd_coef,
+            rnd_kwargs=rnd_kwargs,
+            network_reset_interval=network_reset_interval,
+            network_reset_variant=network_reset_variant,
+            reward_action_penalty=reward_action_penalty,
+            policy_action_penalty=policy_action_penalty,
+            policy_objective=policy_objective,
+            critic_mode=critic_mode,
+            mu_tilde=mu_tilde,
+            sigma_tilde=sigma_tilde,
+        )
         if _init_setup_model:
             self._setup_model()
 
@@ -250,6 +315,7 @@ class ContinuingSAC(SAC):
             reward_ = vec_normalize.get_original_reward()
         else:
             self._last_original_obs, new_obs_, reward_ = self._last_obs, new_obs, reward
+        reward_ = self._learning_reward(reward_, buffer_action)  # − τ·‖a‖² (reward penalty)
 
         _, truncated = reset_kinds(dones, infos)
         next_obs = _copy_obs(new_obs_)
@@ -274,6 +340,7 @@ class ContinuingSAC(SAC):
             infos,
         )
         self._average_reward.observe_rewards(reward_)  # R̄ ← (1 − α_R̄)·R̄ + α_R̄·r
+        self._observe_learning_reward(reward_)  # the α̃-toggle's performance periods
         self.step_metrics.observe(reward_, new_obs_, dones, infos)
 
         self._last_obs = new_obs
@@ -287,7 +354,9 @@ class ContinuingSAC(SAC):
 
     def _log_window(self) -> None:
         self.step_metrics.record(
-            self.logger, self.num_timesteps, extra={"continuing/r_bar": self.r_bar}
+            self.logger,
+            self.num_timesteps,
+            extra={"continuing/r_bar": self.r_bar, **self._intervention_window_metrics()},
         )
         self._last_log_step = self.num_timesteps
         self._step_dump = True
@@ -400,9 +469,10 @@ class ContinuingSAC(SAC):
             current_q_values = self.critic(replay_data.observations, replay_data.actions)
             critic_loss = self._critic_loss(current_q_values, target_q_values)
             self._log_train("train/critic_loss", critic_loss)
-            self.critic.optimizer.zero_grad()
-            critic_loss.backward()
-            self.critic.optimizer.step()
+            if self._critic_update_enabled():  # off for the fixed / re-drawn critic diagnostics
+                self.critic.optimizer.zero_grad()
+                critic_loss.backward()
+                self.critic.optimizer.step()
             self._after_critic_step(replay_data, current_q_values, target_q_values)
 
             actor_loss = self._actor_loss(replay_data, actions_pi, log_prob, ent_coef)
@@ -421,8 +491,9 @@ class ContinuingSAC(SAC):
 
     # ------------------------------------------------------------------ hooks of `train`
     def _process_batch(self, replay_data: ReplayBufferSamples) -> ReplayBufferSamples:
-        """Hook: change a sampled batch before it is used (e.g. add RND's intrinsic reward)."""
-        return replay_data
+        """Hook: change a sampled batch before it is used (RND's intrinsic reward, a re-drawn
+        critic)."""
+        return self._interventions_before_batch(replay_data)
 
     def _entropy_coef_step(self, log_prob: th.Tensor) -> th.Tensor:
         """Hook: return α for this step, after optimizing it when it is learned (SAC's rule
@@ -441,12 +512,13 @@ class ContinuingSAC(SAC):
         return ent_coef
 
     def _ent_coef_update_enabled(self) -> bool:
-        """Hook: whether the temperature is optimized on this gradient step."""
-        return True
+        """Hook: whether the temperature is optimized on this gradient step (paused while the
+        α̃-toggle is on, and for network reset-α)."""
+        return self._temperature_updates_enabled()
 
     def _batch_rewards(self, replay_data: ReplayBufferSamples) -> th.Tensor:
-        """Hook: the rewards that enter the critic target (e.g. plus ``c_int·r_int``)."""
-        return replay_data.rewards
+        """Hook: the rewards that enter the critic target (plus ``c_int·r_int`` with RND)."""
+        return self._with_intrinsic_reward(replay_data.rewards)
 
     def _next_state_value(self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor) -> th.Tensor:
         """``min_j Q̄_j(s′, a′) − α·log π(a′|s′)`` with ``a′ ~ π(·|s′)``."""
@@ -490,10 +562,11 @@ class ContinuingSAC(SAC):
         log_prob: th.Tensor,
         ent_coef: th.Tensor,
     ) -> th.Tensor:
-        """Hook: ``E[α·log π(a|s) − min_j Q_j(s, a)]``, ``a ~ π(·|s)`` (the negated J(θ))."""
+        """Hook: ``E[α·log π(a|s) − min_j Q_j(s, a)]``, ``a ~ π(·|s)`` (the negated J(θ)), or a
+        variant of :mod:`sb3_continuing.policy_objective` chosen by the switches."""
         q_values_pi = th.cat(self.critic(replay_data.observations, actions_pi), dim=1)
         min_qf_pi, _ = th.min(q_values_pi, dim=1, keepdim=True)
-        return (ent_coef * log_prob - min_qf_pi).mean()
+        return self._policy_loss(min_qf_pi, log_prob, actions_pi, ent_coef)
 
     def _update_targets(self) -> None:
         """Hook: Polyak update of the target critics."""

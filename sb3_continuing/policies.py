@@ -1,0 +1,295 @@
+"""SAC policies with optional network normalization (paper section 5).
+
+Two normalizations of the hidden layers, chosen through ``policy_kwargs`` (SB3 style: ``net_arch``
+and ``activation_fn`` keep their meaning):
+
+- ``net_norm="layer"``: layer norm (Ba et al. 2016) on every hidden pre-activation,
+  ``h ← LayerNorm(W·x + b)`` then the activation: each sample's hidden vector gets zero mean and
+  unit variance before LayerNorm's affine part.
+- ``net_norm="pnorm"``: pnorm (Bjorck et al. 2022) divides the last hidden layer's output (after its
+  activation) by its per-sample l2 norm, ``h ← h / ‖h‖₂``.
+
+The critic (and its target) is normalized; with ``norm_actor=True`` the actor too.
+
+>>> from sb3_continuing import ContinuingSAC, make_env
+>>> model = ContinuingSAC(
+...     "MlpPolicy",
+...     make_env("ContinuingReacher-noreset"),
+...     policy_kwargs=dict(net_arch=[64, 64], net_norm="layer", norm_actor=True),
+... )
+>>> model.critic.qf0
+Sequential(
+  (0): Linear(in_features=12, out_features=64, bias=True)
+  (1): LayerNorm((64,), eps=1e-05, elementwise_affine=True)
+  (2): ReLU()
+  (3): Linear(in_features=64, out_features=64, bias=True)
+  (4): LayerNorm((64,), eps=1e-05, elementwise_affine=True)
+  (5): ReLU()
+  (6): Linear(in_features=64, out_features=1, bias=True)
+)
+
+Without ``net_norm`` the networks are exactly SB3's (same modules, same initialization for a seed):
+the normalization layers are inserted into SB3's own ``Sequential`` after it is built, and
+neither ``LayerNorm`` nor ``PNorm`` draws random numbers, so the linear layers of a normalized
+network are initialized as in the plain one.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import ContinuousCritic
+from stable_baselines3.common.torch_layers import (
+    BaseFeaturesExtractor,
+    CombinedExtractor,
+    FlattenExtractor,
+    NatureCNN,
+)
+from stable_baselines3.common.type_aliases import Schedule
+from stable_baselines3.sac.policies import Actor, SACPolicy
+from torch import nn
+
+NET_NORMS: tuple[str, ...] = ("layer", "pnorm")
+
+
+class PNorm(nn.Module):
+    """Divide each sample's vector by its l2 norm: ``h / max(‖h‖₂, eps)`` (Bjorck et al. 2022).
+
+    >>> PNorm()(th.tensor([[3.0, 4.0]]))
+    tensor([[0.6000, 0.8000]])
+
+    :param eps: floor of the norm, so that an all-zero vector stays zero.
+    """
+
+    def __init__(self, eps: float = 1e-8) -> None:
+        super().__init__()
+        self.eps = eps
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        return x / x.norm(dim=-1, keepdim=True).clamp_min(self.eps)
+
+    def extra_repr(self) -> str:
+        return f"eps={self.eps}"
+
+
+def check_net_norm(net_norm: str | None) -> None:
+    """Raise ``ValueError`` unless ``net_norm`` is ``None`` or one of :data:`NET_NORMS`."""
+    if net_norm is not None and net_norm not in NET_NORMS:
+        raise ValueError(
+            f"net_norm must be None or one of {', '.join(NET_NORMS)}, got {net_norm!r}"
+        )
+
+
+def normalize_mlp(
+    mlp: nn.Sequential, net_norm: str | None, has_output_layer: bool
+) -> nn.Sequential:
+    """Insert the normalization layers of ``net_norm`` into an SB3 ``create_mlp`` network.
+
+    :param mlp: ``Linear, act, Linear, act, ...`` (and a final ``Linear`` output layer when
+        ``has_output_layer``).
+    :param net_norm: ``None`` (returned unchanged), ``"layer"`` or ``"pnorm"``.
+    :param has_output_layer: whether the last ``Linear`` is an output layer (not normalized).
+    :return: a new ``Sequential`` sharing ``mlp``'s linear layers.
+    """
+    check_net_norm(net_norm)
+    if net_norm is None:
+        return mlp
+    modules = list(mlp)
+    linear_idx = [i for i, m in enumerate(modules) if isinstance(m, nn.Linear)]
+    hidden_idx = linear_idx[:-1] if has_output_layer else linear_idx
+    if not hidden_idx:
+        raise ValueError(f"net_norm={net_norm!r} needs at least one hidden layer in net_arch")
+    out: list[nn.Module] = []
+    for i, module in enumerate(modules):
+        out.append(module)
+        if net_norm == "layer" and i in hidden_idx:
+            out.append(nn.LayerNorm(module.out_features))
+    if net_norm == "pnorm":
+        # after the activation of the last hidden layer
+        last_hidden_act = hidden_idx[-1] + 1
+        pos = last_hidden_act + 1 if last_hidden_act < len(modules) else len(modules)
+        out.insert(pos, PNorm())
+    return nn.Sequential(*out)
+
+
+class ContinuingSACPolicy(SACPolicy):
+    """SB3's :class:`~stable_baselines3.sac.policies.SACPolicy` plus optional layer norm or pnorm.
+
+    Every argument of ``SACPolicy`` keeps its meaning (pass them through ``policy_kwargs``).
+
+    :param net_norm: ``None`` (SB3's networks), ``"layer"`` (LayerNorm on every hidden
+        pre-activation) or ``"pnorm"`` (last hidden layer's output divided by its l2 norm).
+    :param norm_actor: normalize the actor too (default: only the critics and their targets).
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Box,
+        lr_schedule: Schedule,
+        net_arch: list[int] | dict[str, list[int]] | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        use_sde: bool = False,
+        log_std_init: float = -3,
+        use_expln: bool = False,
+        clip_mean: float = 2.0,
+        features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        normalize_images: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+        n_critics: int = 2,
+        share_features_extractor: bool = False,
+        net_norm: str | None = None,
+        norm_actor: bool = False,
+    ) -> None:
+        check_net_norm(net_norm)
+        if not isinstance(norm_actor, bool):
+            raise TypeError(f"norm_actor must be a bool, got {norm_actor!r}")
+        self.net_norm = net_norm
+        self.norm_actor = norm_actor
+        super().__init__(
+            observation_space,
+            action_space,
+            lr_schedule,
+            net_arch=net_arch,
+            activation_fn=activation_fn,
+            use_sde=use_sde,
+            log_std_init=log_std_init,
+            use_expln=use_expln,
+            clip_mean=clip_mean,
+            features_extractor_class=features_extractor_class,
+            features_extractor_kwargs=features_extractor_kwargs,
+            normalize_images=normalize_images,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+            n_critics=n_critics,
+            share_features_extractor=share_features_extractor,
+        )
+
+    def make_actor(self, features_extractor: BaseFeaturesExtractor | None = None) -> Actor:
+        actor = super().make_actor(features_extractor)
+        if self.norm_actor and self.net_norm is not None:
+            latent_pi = normalize_mlp(actor.latent_pi, self.net_norm, has_output_layer=False)
+            actor.latent_pi = latent_pi.to(self.device)
+        return actor
+
+    def make_critic(
+        self, features_extractor: BaseFeaturesExtractor | None = None
+    ) -> ContinuousCritic:
+        critic = super().make_critic(features_extractor)
+        if self.net_norm is not None:
+            q_networks: list[nn.Module] = []
+            for idx, q_net in enumerate(critic.q_networks):
+                assert isinstance(q_net, nn.Sequential)
+                new_q_net = normalize_mlp(q_net, self.net_norm, has_output_layer=True)
+                critic.add_module(f"qf{idx}", new_q_net.to(self.device))
+                q_networks.append(new_q_net)
+            critic.q_networks = q_networks
+        return critic
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(net_norm=self.net_norm, norm_actor=self.norm_actor)
+        return data
+
+
+MlpPolicy = ContinuingSACPolicy
+
+
+class ContinuingCnnPolicy(ContinuingSACPolicy):
+    """:class:`ContinuingSACPolicy` with SB3's ``NatureCNN`` features extractor (image input)."""
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Box,
+        lr_schedule: Schedule,
+        net_arch: list[int] | dict[str, list[int]] | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        use_sde: bool = False,
+        log_std_init: float = -3,
+        use_expln: bool = False,
+        clip_mean: float = 2.0,
+        features_extractor_class: type[BaseFeaturesExtractor] = NatureCNN,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        normalize_images: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+        n_critics: int = 2,
+        share_features_extractor: bool = False,
+        net_norm: str | None = None,
+        norm_actor: bool = False,
+    ) -> None:
+        super().__init__(
+            observation_space,
+            action_space,
+            lr_schedule,
+            net_arch,
+            activation_fn,
+            use_sde,
+            log_std_init,
+            use_expln,
+            clip_mean,
+            features_extractor_class,
+            features_extractor_kwargs,
+            normalize_images,
+            optimizer_class,
+            optimizer_kwargs,
+            n_critics,
+            share_features_extractor,
+            net_norm,
+            norm_actor,
+        )
+
+
+class ContinuingMultiInputPolicy(ContinuingSACPolicy):
+    """:class:`ContinuingSACPolicy` for ``Dict`` observations (SB3's ``CombinedExtractor``)."""
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Box,
+        lr_schedule: Schedule,
+        net_arch: list[int] | dict[str, list[int]] | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        use_sde: bool = False,
+        log_std_init: float = -3,
+        use_expln: bool = False,
+        clip_mean: float = 2.0,
+        features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        normalize_images: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+        n_critics: int = 2,
+        share_features_extractor: bool = False,
+        net_norm: str | None = None,
+        norm_actor: bool = False,
+    ) -> None:
+        super().__init__(
+            observation_space,
+            action_space,
+            lr_schedule,
+            net_arch,
+            activation_fn,
+            use_sde,
+            log_std_init,
+            use_expln,
+            clip_mean,
+            features_extractor_class,
+            features_extractor_kwargs,
+            normalize_images,
+            optimizer_class,
+            optimizer_kwargs,
+            n_critics,
+            share_features_extractor,
+            net_norm,
+            norm_actor,
+        )
+
+
+CnnPolicy = ContinuingCnnPolicy
+MultiInputPolicy = ContinuingMultiInputPolicy
