@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 import subprocess
 import sys
 import warnings
@@ -108,7 +109,7 @@ def test_corridor_asset_ships_in_the_package_with_two_walls() -> None:
     for name, y in (("wall_left", 1.0), ("wall_right", -1.0)):
         geom = u.model.geom(name)
         assert geom.type[0] == 0  # mjGEOM_PLANE: an infinite half-space
-        np.testing.assert_allclose(geom.pos, [0.0, y, 0.0])
+        np.testing.assert_allclose(geom.pos, [0.0, y, 0.5])
         env.reset(seed=0)
         normal = u.data.geom_xmat[geom.id].reshape(3, 3)[:, 2]
         np.testing.assert_allclose(normal, [0.0, -y, 0.0], atol=1e-12)  # faces the corridor
@@ -341,3 +342,62 @@ def test_cli_prints_every_name_and_rejects_unknown_flags(capsys: pytest.CaptureF
     assert proc.stdout == ""
     assert proc.stderr.count("\n") == 1
     assert "unrecognized arguments: --bogus" in proc.stderr
+
+
+# ----------------------------------------------------------------------------- render, packaging
+@pytest.mark.parametrize("task", sorted(TASKS))
+def test_renders_rgb_array_headless(task: str) -> None:
+    env = make_env(task + "-noreset", render_mode="rgb_array", width=64, height=48)
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    frame = env.render()
+    assert isinstance(frame, np.ndarray)
+    assert frame.shape == (48, 64, 3)
+    assert frame.dtype == np.uint8
+    assert frame.std() > 0
+    env.close()
+
+
+REPO = Path(__file__).resolve().parent.parent
+SHIPPED = sorted(p.name for p in (REPO / "wrappers" / "assets").glob("*.xml"))
+
+
+def test_every_asset_is_package_data() -> None:
+    tomllib = pytest.importorskip("tomllib")
+    config = tomllib.loads((REPO / "pyproject.toml").read_text())
+    patterns = config["tool"]["setuptools"]["package-data"]["wrappers"]
+    assert "assets/*.xml" in patterns
+    assert {"continuing_reacher.xml", "corridor_ant.xml", "sparse_half_cheetah.xml"} <= set(SHIPPED)
+
+
+def test_assets_are_found_after_a_non_editable_install(tmp_path: Path) -> None:
+    pytest.importorskip("setuptools")
+    # Build from a copy, so that the build directory does not land in the shared working tree.
+    src = tmp_path / "src"
+    ignore = shutil.ignore_patterns("__pycache__", "*.egg-info", "build")
+    for name in ("wrappers", "sb3_continuing"):
+        shutil.copytree(REPO / name, src / name, ignore=ignore)
+    for name in ("pyproject.toml", "setup.cfg", "README.md"):
+        if (REPO / name).exists():
+            shutil.copy(REPO / name, src / name)
+    target = tmp_path / "site"
+    subprocess.run(
+        [sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
+         "--target", str(target), str(src)],
+        check=True, capture_output=True, timeout=300,
+    )  # fmt: skip
+    assert sorted(p.name for p in (target / "wrappers" / "assets").glob("*.xml")) == SHIPPED
+    code = (
+        "import wrappers\n"
+        "for name in ['CorridorAnt-noreset', 'ContinuingReacher-reset', "
+        "'SparseHalfCheetah-reset', 'SparseInvertedPendulum-reset']:\n"
+        "    env = wrappers.make_env(name); env.reset(seed=0); print(env.unwrapped.fullpath)\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, env={"PYTHONPATH": str(target),
+        "MUJOCO_GL": "egl", "PATH": "/usr/bin:/bin"}, capture_output=True, text=True,
+        timeout=120, check=True,
+    )  # fmt: skip
+    paths = proc.stdout.split()
+    assert len(paths) == 4
+    assert all(Path(p).is_relative_to(target / "wrappers" / "assets") for p in paths)

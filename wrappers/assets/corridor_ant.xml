@@ -19,10 +19,12 @@
   <worldbody>
     <light cutoff="100" diffuse="1 1 1" dir="-0 0 -1.3" directional="true" exponent="1" pos="0 0 1.3" specular=".1 .1 .1"/>
     <geom conaffinity="1" condim="3" material="MatPlane" name="floor" pos="0 0 0" rgba="0.8 0.9 0.8 1" size="40 40 40" type="plane"/>
-        <!-- Corridor: two infinitely long walls (planes, i.e. half-spaces) along the forward x axis,
-         1 m to each side of the start; each plane's normal points into the corridor. -->
-    <geom conaffinity="1" condim="3" name="wall_left" pos="0 1 0" zaxis="0 -1 0" rgba="0.4 0.5 0.8 0.4" size="0 0 1" type="plane"/>
-    <geom conaffinity="1" condim="3" name="wall_right" pos="0 -1 0" zaxis="0 1 0" rgba="0.4 0.5 0.8 0.4" size="0 0 1" type="plane"/>
+        <!-- Corridor: two infinitely long walls along the forward x axis, 1 m to each side of the
+         start. For collision a plane is a half-space (its size does not matter); its normal
+         (local z) points into the corridor. Size "0 0.5": rendered infinitely long along x and
+         as a translucent band 1 m high (z from 0 to 1). -->
+    <geom conaffinity="1" condim="3" name="wall_left" pos="0 1 0.5" xyaxes="1 0 0 0 0 1" rgba="0.4 0.5 0.8 0.5" size="0 0.5 0.25" type="plane"/>
+    <geom conaffinity="1" condim="3" name="wall_right" pos="0 -1 0.5" xyaxes="1 0 0 0 0 -1" rgba="0.4 0.5 0.8 0.5" size="0 0.5 0.25" type="plane"/>
     <body name="torso" pos="0 0 0.75">
       <camera name="track" mode="trackcom" pos="0 -3 0.3" xyaxes="1 0 0 0 0 1"/>
       <geom name="torso_geom" pos="0 0 0" size="0.25" type="sphere"/>

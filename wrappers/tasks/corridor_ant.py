@@ -3,9 +3,10 @@ r"""CorridorAnt: ContinuingAnt between two infinitely long walls (paper section 
 ## Description
 The paper's *corridor Ant*: :class:`~wrappers.tasks.locomotion.ContinuingAnt` (Ant-v5 without the
 healthy bonus, reset penalty 50) inside a corridor. Two walls run along the forward (x) axis,
-one on each side of the start, at y = +1 m and y = −1 m. They are MuJoCo planes, i.e.
-half-spaces that extend without end along x and z, so no part of the ant can pass them; they
-mimic the spatial limits of learning on a real robot. The model, ``corridor_ant.xml`` (Gymnasium's
+one on each side of the start, at y = +1 m and y = −1 m. They are MuJoCo planes, which collide
+as half-spaces: they extend without end along x and z, so no part of the ant can pass them (they
+are drawn as translucent bands 1 m high, endless along x). They mimic the spatial limits of
+learning on a real robot. The model, ``corridor_ant.xml`` (Gymnasium's
 ``ant.xml`` plus the two walls ``wall_left`` and ``wall_right``), ships inside the package in
 ``wrappers/assets``.
 
