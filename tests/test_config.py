@@ -137,9 +137,12 @@ def test_every_experiment_resolves(path: Path) -> None:
             try:
                 cfg = exp.run_config(setting.name, exp.seeds[0])
             except ConfigError as exc:
-                assert "unknown" in str(exc) and "key" in str(exc), str(exc)
-                pending = PENDING_KEYWORDS | PENDING_POLICY_KEYWORDS
-                assert _unknown_key(str(exc)) in pending, str(exc)
+                message = str(exc)
+            else:
+                message = ""
+            if message:
+                assert "key '" in message, message
+                assert _unknown_key(message) in PENDING_KEYWORDS | PENDING_POLICY_KEYWORDS, message
                 continue
             assert cfg.n_timesteps == exp.n_timesteps
             assert cfg.extra["setting"] == setting.name
@@ -171,7 +174,7 @@ def test_pending_keywords_are_still_pending() -> None:
     landed = PENDING_KEYWORDS & set(inspect.signature(ContinuingSAC.__init__).parameters)
     assert not landed, f"remove {sorted(landed)} from PENDING_KEYWORDS: they are keywords now"
     used = {k for sw in SWITCHES.values() for k in sw.to_kwargs(1) if k != "policy_kwargs"}
-    assert PENDING_KEYWORDS <= used, "every pending keyword is the target of a switch"
+    assert used >= PENDING_KEYWORDS, "every pending keyword is the target of a switch"
     policy = ContinuingSAC.policy_aliases["MlpPolicy"]
     landed_pk = PENDING_POLICY_KEYWORDS & set(inspect.signature(policy.__init__).parameters)
     assert not landed_pk, f"remove {sorted(landed_pk)} from PENDING_POLICY_KEYWORDS"
@@ -193,7 +196,8 @@ def test_round_trip_through_config_yml(tmp_path: Path) -> None:
 # -------------------------------------------------------------------------- no eval, ever
 def test_policy_kwargs_string_is_parsed_as_literals() -> None:
     kwargs = parse_policy_kwargs(
-        "dict(net_arch=dict(pi=[64, 64], qf=[400, 300]), activation_fn=th.nn.ELU, log_std_init=-2.5)"
+        "dict(net_arch=dict(pi=[64, 64], qf=[400, 300]), activation_fn=th.nn.ELU,"
+        " log_std_init=-2.5)"
     )
     assert kwargs == {
         "net_arch": {"pi": [64, 64], "qf": [400, 300]},
@@ -249,7 +253,7 @@ def test_unknown_key_names_key_and_file(tmp_path: Path) -> None:
 def test_unknown_policy_kwargs_key(tmp_path: Path) -> None:
     conf = tmp_path / "pk.yml"
     conf.write_text("default:\n  n_timesteps: 100\n  policy_kwargs: {net_arc: [32]}\n")
-    with pytest.raises(ConfigError, match="unknown policy_kwargs key 'net_arc'.*'net_arch'"):
+    with pytest.raises(ConfigError, match=r"unknown policy_kwargs key 'net_arc'.*'net_arch'"):
         load_run_config("ContinuingReacher-noreset", conf)
 
 
@@ -274,7 +278,8 @@ def test_malformed_yaml_is_one_line_with_position(tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as info:
         load_run_config("ContinuingReacher-noreset", conf)
     message = str(info.value)
-    assert message.startswith(f"{conf}:") and "malformed YAML" in message
+    assert message.startswith(f"{conf}:")
+    assert "malformed YAML" in message
     assert "\n" not in message
 
 
@@ -318,7 +323,7 @@ def test_hyperparams_overrides_are_literals() -> None:
 
 def test_parse_literal_negative_and_names() -> None:
     assert parse_literal("[-1, +2.5, True, None, 'x']") == [-1, 2.5, True, None, "x"]
-    with pytest.raises(ConfigError, match="unknown name 'nn.Bogus'"):
+    with pytest.raises(ConfigError, match=r"unknown name 'nn\.Bogus'"):
         parse_literal("dict(activation_fn=nn.Bogus)")
 
 

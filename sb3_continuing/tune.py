@@ -1,0 +1,363 @@
+"""Tune the paper's tuned parameters with Optuna: ``python -m sb3_continuing.tune``.
+
+.. code-block:: bash
+
+    python -m sb3_continuing.tune --env CorridorAnt-noreset --param policy_penalty \\
+        --storage sqlite:///tune.db --study-name lambda --sampler grid -n 1000000 --n-jobs 2
+    optuna-dashboard sqlite:///tune.db
+
+The objective is the run's online performance: the mean learning reward over every step of
+the run (``model.online_average_reward``), not an episodic evaluation return. It is reported
+to the trial after every logging window (``trial.report(online average so far, step)``) so
+that the median pruner (``--pruner median``, the default) can stop poor trials early; a pruned
+trial keeps its run folder up to the step it reached.
+
+Search spaces (:data:`TUNE_PARAMS`, the one converter table; each parameter reaches the model
+through the experiment switch of the same name in :data:`sb3_continuing.config.SWITCHES`):
+
+================== ======================================= ==============================
+``--param``        grid (``--sampler grid``, the paper's)  TPE range (log-uniform)
+================== ======================================= ==============================
+``reward_penalty`` τ: 1e-5, 1e-4, 1e-3, 1e-2, 1e-1, 1        [1e-5, 1]
+``policy_penalty`` λ: 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1     [1e-6, 0.1]
+``c_int``          0.3, 1, 3                                 [0.3, 3]
+``r_bar_step_size`` 1e-4, 3e-4, 1e-3                          [1e-5, 1e-2]
+================== ======================================= ==============================
+
+With several ``--param`` the grid is their product. ``--n-trials`` defaults to the grid's
+size (grid) or 20 (TPE). Workers are processes (``--n-jobs``); storage, heartbeat and retry
+of dead workers' trials work as in :mod:`sb3_continuing.sweep`. Each trial's run folder is
+``{log_dir}/trial_{number}`` (the training command's layout).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sys
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import optuna
+
+from sb3_continuing.cli import ArgumentParser, run_main, wants_verbose
+from sb3_continuing.config import (
+    ALGOS,
+    SWITCHES,
+    load_run_config,
+    parse_hyperparams_overrides,
+    switch_kwargs,
+)
+from sb3_continuing.sweep import (
+    DEFAULT_GRACE_S,
+    DEFAULT_HEARTBEAT_S,
+    DEFAULT_MAX_RETRY,
+    dashboard_command,
+    make_storage,
+    mask_password,
+)
+
+PROG = "python -m sb3_continuing.tune"
+
+
+@dataclass(frozen=True)
+class TuneParam:
+    """One tunable parameter: the paper's grid and a log-uniform range for TPE.
+
+    :param grid: values of the grid sampler.
+    :param low: lower end of the TPE range.
+    :param high: upper end of the TPE range.
+    :param switch: the experiment switch (:data:`~sb3_continuing.config.SWITCHES`) it sets.
+    """
+
+    grid: tuple[float, ...]
+    low: float
+    high: float
+    switch: str
+
+
+#: Sampled parameter -> switch -> model keyword: the one converter table of the tuner.
+TUNE_PARAMS: dict[str, TuneParam] = {
+    "reward_penalty": TuneParam(
+        tuple(float(v) for v in np.logspace(-5, 0, 6)), 1e-5, 1.0, "reward_penalty"
+    ),
+    "policy_penalty": TuneParam(
+        tuple(float(v) for v in np.logspace(-6, -1, 6)), 1e-6, 0.1, "policy_penalty"
+    ),
+    "c_int": TuneParam((0.3, 1.0, 3.0), 0.3, 3.0, "c_int"),
+    "r_bar_step_size": TuneParam((1e-4, 3e-4, 1e-3), 1e-5, 1e-2, "r_bar_step_size"),
+}
+assert all(p.switch in SWITCHES for p in TUNE_PARAMS.values())  # module invariant
+
+
+def sampled_kwargs(values: dict[str, float]) -> dict[str, Any]:
+    """Model keywords of sampled values (through the switch table).
+
+    >>> sampled_kwargs({"r_bar_step_size": 1e-3})
+    {'r_bar_step_size': 0.001}
+    """
+    return switch_kwargs({TUNE_PARAMS[k].switch: v for k, v in values.items()}, "tune")
+
+
+@dataclass(frozen=True)
+class TuneSpec:
+    """A tuning study, as plain picklable values (one per worker process)."""
+
+    env: str
+    params: tuple[str, ...]
+    storage: str
+    study_name: str
+    sampler: str = "grid"
+    n_trials: int | None = None
+    n_timesteps: int | None = None
+    conf_file: str | None = None
+    algo: str = "continuing_sac"
+    preset: str | None = None
+    hyperparams: dict[str, Any] = field(default_factory=dict)
+    log_dir: str = "runs/tune"
+    pruner: str = "median"
+    seed: int = 0
+    heartbeat_interval: int | None = DEFAULT_HEARTBEAT_S
+    grace_period: int | None = DEFAULT_GRACE_S
+    max_retry: int = DEFAULT_MAX_RETRY
+
+
+def grid_space(params: Sequence[str]) -> dict[str, list[float]]:
+    """The grid sampler's space of ``params``."""
+    return {p: list(TUNE_PARAMS[p].grid) for p in params}
+
+
+def default_n_trials(spec: TuneSpec) -> int:
+    if spec.n_trials is not None:
+        return spec.n_trials
+    if spec.sampler == "grid":
+        return int(np.prod([len(TUNE_PARAMS[p].grid) for p in spec.params]))
+    return 20
+
+
+def _sampler(spec: TuneSpec) -> optuna.samplers.BaseSampler:
+    if spec.sampler == "grid":
+        return optuna.samplers.GridSampler(grid_space(spec.params), seed=spec.seed)
+    return optuna.samplers.TPESampler(seed=spec.seed, n_startup_trials=5)
+
+
+def _pruner(spec: TuneSpec) -> optuna.pruners.BasePruner:
+    if spec.pruner == "median":
+        return optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=0)
+    return optuna.pruners.NopPruner()
+
+
+def _study(spec: TuneSpec, create: bool) -> optuna.Study:
+    storage = make_storage(spec.storage, spec.heartbeat_interval, spec.grace_period, spec.max_retry)
+    if create:
+        return optuna.create_study(
+            storage=storage,
+            study_name=spec.study_name,
+            sampler=_sampler(spec),
+            pruner=_pruner(spec),
+            direction="maximize",
+            load_if_exists=True,
+        )
+    return optuna.load_study(
+        study_name=spec.study_name, storage=storage, sampler=_sampler(spec), pruner=_pruner(spec)
+    )
+
+
+def make_objective(spec: TuneSpec) -> Any:
+    """The study's objective: train one run and return its online average reward."""
+    from sb3_continuing.train import run_experiment
+
+    def objective(trial: optuna.Trial) -> float:
+        values = {
+            p: trial.suggest_float(p, TUNE_PARAMS[p].low, TUNE_PARAMS[p].high, log=True)
+            for p in spec.params
+        }
+        overrides = {**spec.hyperparams, **sampled_kwargs(values)}
+        config = load_run_config(
+            spec.env,
+            spec.conf_file,
+            spec.algo,
+            preset=spec.preset,
+            hyperparams=overrides,
+            n_timesteps=spec.n_timesteps,
+            seed=spec.seed + trial.number,
+            extra={"study": spec.study_name, "trial": trial.number, "tuned": values},
+        )
+
+        def report(step: int, online_average: float) -> bool:
+            trial.report(online_average, step)
+            return not trial.should_prune()
+
+        folder = Path(spec.log_dir) / f"trial_{trial.number}"
+        trial.set_user_attr("run_dir", str(folder))
+        result = run_experiment(config, run_dir=folder, on_window=report)
+        trial.set_user_attr("num_timesteps", result.num_timesteps)
+        if result.stopped:
+            raise optuna.TrialPruned(f"pruned at step {result.num_timesteps}")
+        return result.online_average_reward
+
+    return objective
+
+
+def work(spec: TuneSpec, n_trials: int) -> None:
+    """One worker: run trials until the study holds ``n_trials`` finished or running ones."""
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = _study(spec, create=False)
+    objective = make_objective(spec)
+    states = optuna.trial.TrialState
+    while True:
+        optuna.storages.fail_stale_trials(study)
+        trials = study.get_trials(deepcopy=False)
+        waiting = any(t.state == states.WAITING for t in trials)
+        started = sum(t.state != states.WAITING for t in trials)
+        if not waiting and started >= n_trials:
+            return
+        study.optimize(objective, n_trials=1, catch=(Exception,))
+
+
+def _work_in_process(spec: TuneSpec, n_trials: int) -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    import torch
+
+    torch.set_num_threads(1)
+    work(spec, n_trials)
+
+
+def run_tuning(spec: TuneSpec, n_jobs: int = 1) -> optuna.Study:
+    """Create the study and run ``n_jobs`` worker processes (in this process if 1)."""
+    if n_jobs <= 0:
+        raise ValueError(f"--n-jobs must be positive, got {n_jobs}")
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+    for p in spec.params:
+        if p not in TUNE_PARAMS:
+            raise ValueError(f"unknown --param {p!r}; accepted: {', '.join(TUNE_PARAMS)}")
+    if spec.sampler not in ("grid", "tpe"):
+        raise ValueError(f"unknown --sampler {spec.sampler!r}; accepted: grid, tpe")
+    # Resolve one config now so that bad input fails before any worker starts.
+    load_run_config(
+        spec.env,
+        spec.conf_file,
+        spec.algo,
+        preset=spec.preset,
+        hyperparams={
+            **spec.hyperparams,
+            **sampled_kwargs({p: TUNE_PARAMS[p].grid[0] for p in spec.params}),
+        },
+        n_timesteps=spec.n_timesteps,
+    )
+    study = _study(spec, create=True)
+    study.set_user_attr("env", spec.env)
+    study.set_user_attr("params", list(spec.params))
+    n_trials = default_n_trials(spec)
+    if n_jobs == 1:
+        work(spec, n_trials)
+    else:
+        ctx = multiprocessing.get_context("spawn")
+        procs = [ctx.Process(target=_work_in_process, args=(spec, n_trials)) for _ in range(n_jobs)]
+        for proc in procs:
+            proc.start()
+        for proc in procs:
+            proc.join()
+    return study
+
+
+# --------------------------------------------------------------------------------- the CLI
+def build_parser() -> ArgumentParser:
+    p = ArgumentParser(prog=PROG, description="Tune τ, λ or c_int by online performance.")
+    p.add_argument("--env", required=True)
+    p.add_argument("-conf", "--conf-file", dest="conf_file", default=None)
+    p.add_argument("--algo", default="continuing_sac", choices=ALGOS)
+    p.add_argument("--preset", default=None)
+    p.add_argument(
+        "--param",
+        action="append",
+        required=True,
+        choices=sorted(TUNE_PARAMS),
+        help="parameter to tune (repeat for several)",
+    )
+    p.add_argument("--storage", default="sqlite:///tune.db")
+    p.add_argument("--study-name", dest="study_name", default=None, help="default: {env}-{params}")
+    p.add_argument("--sampler", default="grid", choices=["grid", "tpe"])
+    p.add_argument("--pruner", default="median", choices=["median", "none"])
+    p.add_argument("--n-trials", dest="n_trials", type=int, default=None)
+    p.add_argument("--n-jobs", dest="n_jobs", type=int, default=1, help="worker processes")
+    p.add_argument("-n", "--n-timesteps", dest="n_timesteps", type=int, default=None)
+    p.add_argument("--seed", type=int, default=0, help="seed of trial 0 (trial k: seed + k)")
+    p.add_argument(
+        "--log-dir",
+        "-f",
+        "--log-folder",
+        dest="log_dir",
+        default=None,
+        help="default: runs/tune/{study name}",
+    )
+    p.add_argument(
+        "-params", "--hyperparams", dest="hyperparams", nargs="+", default=None, metavar="KEY:VALUE"
+    )
+    p.add_argument(
+        "--heartbeat-interval", dest="heartbeat_interval", type=int, default=DEFAULT_HEARTBEAT_S
+    )
+    p.add_argument("--grace-period", dest="grace_period", type=int, default=DEFAULT_GRACE_S)
+    p.add_argument("--verbose", action="store_true", help="tracebacks for errors")
+    return p
+
+
+def spec_from_args(args: Any) -> TuneSpec:
+    if args.n_timesteps is not None and args.n_timesteps <= 0:
+        raise ValueError(f"-n/--n-timesteps must be positive, got {args.n_timesteps}")
+    if args.n_trials is not None and args.n_trials <= 0:
+        raise ValueError(f"--n-trials must be positive, got {args.n_trials}")
+    from wrappers import get_spec
+
+    get_spec(args.env)
+    params = tuple(dict.fromkeys(args.param))
+    study_name = args.study_name or f"{args.env}-{'-'.join(params)}"
+    return TuneSpec(
+        env=args.env,
+        params=params,
+        storage=args.storage,
+        study_name=study_name,
+        sampler=args.sampler,
+        n_trials=args.n_trials,
+        n_timesteps=args.n_timesteps,
+        conf_file=args.conf_file,
+        algo=args.algo,
+        preset=args.preset,
+        hyperparams=parse_hyperparams_overrides(args.hyperparams),
+        log_dir=args.log_dir or str(Path("runs") / "tune" / study_name),
+        pruner=args.pruner,
+        seed=args.seed,
+        heartbeat_interval=args.heartbeat_interval,
+        grace_period=args.grace_period,
+    )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``python -m sb3_continuing.tune``."""
+
+    def body() -> int:
+        spec = spec_from_args(build_parser().parse_args(argv))
+        n_jobs = build_parser().parse_args(argv).n_jobs
+        print(f"study {spec.study_name} on {mask_password(spec.storage)}: {', '.join(spec.params)}")
+        print(f"watch it with: {dashboard_command(spec.storage)}", flush=True)
+        study = run_tuning(spec, n_jobs)
+        done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+        if done:
+            best = study.best_trial
+            print(
+                f"best trial {best.number}: online average reward {best.value:.6g} "
+                f"with {best.params}"
+            )
+        print(f"{len(done)} complete trial(s) of {len(study.trials)}")
+        return 0
+
+    return run_main(PROG, body, wants_verbose(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
