@@ -352,3 +352,24 @@ def test_renders_rgb_array_headless(task: str) -> None:
     assert frame.dtype == np.uint8
     assert frame.std() > 0
     env.close()
+
+
+@pytest.mark.parametrize(
+    "module",
+    [
+        "wrappers.registry",
+        "wrappers.list",
+        "wrappers.state",
+        "wrappers.tasks.reacher",
+        "wrappers.tasks.locomotion",
+        "wrappers.tasks.corridor_ant",
+        "wrappers.tasks.sparse",
+    ],
+)
+def test_docstring_examples_run(module: str) -> None:
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0
+    assert result.failed == 0
