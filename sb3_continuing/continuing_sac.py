@@ -27,6 +27,7 @@ import inspect
 import json
 import os
 from collections import defaultdict
+from contextlib import nullcontext
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -49,6 +50,13 @@ from stable_baselines3.common.utils import FloatSchedule, polyak_update, update_
 from stable_baselines3.sac.policies import SACPolicy
 
 from sb3_continuing.average_reward import AverageReward
+from sb3_continuing.buffers import CompactReplayBuffer
+from sb3_continuing.fast_update import (
+    critic_only_parameters,
+    frozen_parameters,
+    polyak_update_foreach,
+    set_fused_adam,
+)
 from sb3_continuing.interventions import InterventionsMixin
 from sb3_continuing.policies import (
     ContinuingCnnPolicy,
@@ -83,6 +91,13 @@ class ContinuingSAC(InterventionsMixin, SAC):
         paper: 1e-4).
     :param ent_coef_learning_rate: learning rate of the temperature α (``None``:
         ``learning_rate``; paper: 1e-4, α̃-toggle section: 1e-3).
+    :param fast_update: the same update with less waste (:mod:`sb3_continuing.fast_update`):
+        fused Adam, no gradient of the actor loss into the critics' weights, one-call Polyak
+        update. ``False``: SB3's way, for comparison.
+
+    The default replay buffer for Box observations is
+    :class:`~sb3_continuing.buffers.CompactReplayBuffer` (each observation stored once, as
+    float32); pass ``replay_buffer_class=ReplayBuffer`` for SB3's.
 
     Interventions and diagnostics (sections 4–5, appendix; all off by default, see
     ``docs/interventions.md``; layer norm and pnorm are ``policy_kwargs``: ``net_norm``,
@@ -149,6 +164,7 @@ class ContinuingSAC(InterventionsMixin, SAC):
         log_interval_steps: int = 1000,
         critic_learning_rate: float | Schedule | None = None,
         ent_coef_learning_rate: float | Schedule | None = None,
+        fast_update: bool = True,
         alpha_toggle: bool = False,
         alpha_tilde: float = 0.02,
         alpha_toggle_period: int = 100,
@@ -190,6 +206,9 @@ class ContinuingSAC(InterventionsMixin, SAC):
         self.log_interval_steps = log_interval_steps
         self.critic_learning_rate = critic_learning_rate
         self.ent_coef_learning_rate = ent_coef_learning_rate
+        if not isinstance(fast_update, bool):
+            raise TypeError(f"fast_update must be a bool, got {fast_update!r}")
+        self.fast_update = fast_update
         self.step_metrics = StepMetrics()
         self._last_log_step = 0
         self._step_dump = False
@@ -267,6 +286,12 @@ class ContinuingSAC(InterventionsMixin, SAC):
         return self.step_metrics.last_window
 
     def _setup_model(self) -> None:
+        if (
+            self.replay_buffer_class is None
+            and isinstance(self.observation_space, spaces.Box)
+            and not self.optimize_memory_usage
+        ):
+            self.replay_buffer_class = CompactReplayBuffer  # Dict spaces: SB3's DictReplayBuffer
         super()._setup_model()
         self.critic_lr_schedule = FloatSchedule(
             self.learning_rate if self.critic_learning_rate is None else self.critic_learning_rate
@@ -450,6 +475,8 @@ class ContinuingSAC(InterventionsMixin, SAC):
         """SAC's update (same order as SB3) with the differential TD target, through hooks."""
         self.policy.set_training_mode(True)
         self._update_learning_rate([])
+        optimizers = [self.actor.optimizer, self.critic.optimizer, self.ent_coef_optimizer]
+        set_fused_adam(optimizers, self.fast_update)
         self._train_stats = defaultdict(list)
 
         for gradient_step in range(gradient_steps):
@@ -475,7 +502,13 @@ class ContinuingSAC(InterventionsMixin, SAC):
                 self.critic.optimizer.step()
             self._after_critic_step(replay_data, current_q_values, target_q_values)
 
-            actor_loss = self._actor_loss(replay_data, actions_pi, log_prob, ent_coef)
+            # fast: the actor loss is back-propagated into the actor only (same actor gradient)
+            with (
+                frozen_parameters(critic_only_parameters(self.critic, self.actor.optimizer))
+                if self.fast_update
+                else nullcontext()
+            ):
+                actor_loss = self._actor_loss(replay_data, actions_pi, log_prob, ent_coef)
             self._log_train("train/actor_loss", actor_loss)
             self.actor.optimizer.zero_grad()
             actor_loss.backward()
@@ -570,7 +603,8 @@ class ContinuingSAC(InterventionsMixin, SAC):
 
     def _update_targets(self) -> None:
         """Hook: Polyak update of the target critics."""
-        polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+        update = polyak_update_foreach if self.fast_update else polyak_update
+        update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
         polyak_update(self.batch_norm_stats, self.batch_norm_stats_target, 1.0)
 
 

@@ -1,0 +1,155 @@
+"""The fast path of :meth:`ContinuingSAC.train`: the same update with less waste.
+
+SB3's SAC update (``stable_baselines3.SAC.train``) spends a large part of its time on work whose
+result is thrown away or that a fused kernel does in one pass. The pieces here remove that
+waste and keep the function the same (``tests/test_fast_update.py`` runs the fast and the plain
+update from one state on one batch and compares every parameter):
+
+- :func:`frozen_parameters`: the actor loss ``E[α·log π − min_j Q_j(s, π(s))]`` is
+  back-propagated into the actor only. SB3 also computes the gradient of the critics' weights,
+  which the next ``zero_grad`` of the critic optimizer throws away. Freezing the critics'
+  weights (``requires_grad=False``) while the loss is built keeps the gradient that reaches the
+  actor through ``a = π(s)`` and skips the weight gradients.
+- :func:`set_fused_adam`: Adam in one fused kernel for all tensors (``fused=True``) instead of a
+  Python loop over tensors (SB3's default on CPU).
+- :func:`polyak_update_foreach`: the target update ``θ̄ ← (1 − τ)·θ̄ + τ·θ`` for all tensors in
+  two ``torch._foreach_*`` calls, with the same arithmetic as SB3's
+  :func:`~stable_baselines3.common.utils.polyak_update` (bit-identical results).
+
+What was tried and is not used (numbers in ``benchmarks.md``): running the twin critics as one
+batched network (``torch.baddbmm`` on stacked weights), one actor forward on ``[s; s′]``, and
+``torch.compile``; none was faster here.
+
+All three are transparent to the hooks of ``train()``: an intervention that overrides
+``_actor_loss`` still gets the actor gradient it asks for (only gradients of the critics'
+weights are skipped, and those never reach an optimizer step), and one that overrides
+``_update_targets`` replaces the Polyak update altogether.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import contextmanager
+
+import torch as th
+
+#: Optimizer classes whose ``fused=True`` implementation computes Adam's update.
+FUSABLE_OPTIMIZERS: tuple[type[th.optim.Optimizer], ...] = (th.optim.Adam, th.optim.AdamW)
+
+
+@contextmanager
+def frozen_parameters(params: Iterable[th.nn.Parameter]) -> Iterator[None]:
+    """Turn ``requires_grad`` off for ``params`` inside the block, and back on afterwards.
+
+    A graph built inside the block holds no gradient path into these tensors, so a later
+    ``backward()`` neither computes nor accumulates their gradients; gradients with respect
+    to the inputs (e.g. the actions of the actor) still flow.
+
+    >>> lin = th.nn.Linear(2, 1)
+    >>> x = th.ones(1, 2, requires_grad=True)
+    >>> with frozen_parameters(lin.parameters()):
+    ...     y = lin(x).sum()
+    >>> y.backward()
+    >>> lin.weight.grad is None, x.grad is not None, lin.weight.requires_grad
+    (True, True, True)
+
+    :param params: tensors to freeze; those that already do not require a gradient are left
+        alone and stay that way.
+    """
+    frozen = [p for p in params if p.requires_grad]
+    for p in frozen:
+        p.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p in frozen:
+            p.requires_grad_(True)
+
+
+def critic_only_parameters(
+    critic: th.nn.Module, actor_optimizer: th.optim.Optimizer
+) -> list[th.nn.Parameter]:
+    """The critic's parameters that the actor optimizer does not train.
+
+    With ``share_features_extractor=True`` the features extractor is the actor's and learns from
+    the actor loss: it must not be frozen.
+    """
+    actor_params = {id(p) for group in actor_optimizer.param_groups for p in group["params"]}
+    return [p for p in critic.parameters() if id(p) not in actor_params]
+
+
+def _fused_supported(optimizer: th.optim.Optimizer) -> bool:
+    if type(optimizer) not in FUSABLE_OPTIMIZERS:
+        return False
+    for group in optimizer.param_groups:
+        if group.get("differentiable", False):
+            return False
+        for p in group["params"]:
+            if not p.is_floating_point() or p.device.type not in ("cpu", "cuda"):
+                return False
+    return True
+
+
+def set_fused_adam(
+    optimizers: Sequence[th.optim.Optimizer | None], enabled: bool = True
+) -> list[th.optim.Optimizer]:
+    """Switch each Adam/AdamW optimizer of ``optimizers`` to its fused implementation (or back
+    to PyTorch's default, a loop over tensors on CPU, with ``enabled=False``).
+
+    Other optimizers (and ``None``) are left unchanged. The state that an optimizer already
+    holds is kept: step counters move to the parameter's device, as the fused kernel needs.
+    Cheap when nothing changes, so it may run on every ``train()`` (a loaded checkpoint or a
+    network reset can bring back an optimizer in the other mode).
+
+    >>> p = th.nn.Parameter(th.zeros(2))
+    >>> opt = th.optim.Adam([p])
+    >>> set_fused_adam([opt, None]) == [opt], opt.param_groups[0]["fused"]
+    (True, True)
+
+    :param optimizers: the optimizers of the update (actor, critic, temperature).
+    :param enabled: fused (``True``) or PyTorch's default implementation (``False``).
+    :return: the optimizers that are now fused.
+    """
+    fused = []
+    for optimizer in optimizers:
+        if optimizer is None or not _fused_supported(optimizer):
+            continue
+        if enabled:
+            fused.append(optimizer)
+        if all(bool(group.get("fused")) == enabled for group in optimizer.param_groups):
+            continue
+        for group in optimizer.param_groups:
+            group["fused"] = True if enabled else None
+            group["foreach"] = False if enabled else None
+            for p in group["params"]:
+                step = optimizer.state.get(p, {}).get("step")
+                if enabled and isinstance(step, th.Tensor):
+                    optimizer.state[p]["step"] = step.to(device=p.device, dtype=th.float32)
+    return fused
+
+
+def polyak_update_foreach(
+    params: Iterable[th.Tensor], target_params: Iterable[th.Tensor], tau: float
+) -> None:
+    """``θ̄ ← (1 − τ)·θ̄ + τ·θ`` for every pair, as SB3's ``polyak_update`` but in two calls.
+
+    >>> p, t = [th.ones(2)], [th.zeros(2)]
+    >>> polyak_update_foreach(p, t, 0.25)
+    >>> t[0]
+    tensor([0.2500, 0.2500])
+
+    :param params: the online parameters θ.
+    :param target_params: the target parameters θ̄ (changed in place).
+    :param tau: the Polyak coefficient τ in [0, 1].
+    """
+    sources = [p.detach() for p in params]
+    targets = [p.detach() for p in target_params]
+    if len(sources) != len(targets):
+        raise ValueError(
+            f"params and target_params differ in length: {len(sources)} != {len(targets)}"
+        )
+    if not targets:
+        return
+    with th.no_grad():
+        th._foreach_mul_(targets, 1 - tau)
+        th._foreach_add_(targets, sources, alpha=tau)
