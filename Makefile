@@ -49,7 +49,7 @@ type: $(STAMP_DEV)
 	$(VENV)/bin/mypy sb3_continuing wrappers
 
 docs: $(STAMP_DEV)
-	$(VENV)/bin/mkdocs build --strict --site-dir site
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir site
 
 bench: $(STAMP_DEV)
 	$(PY) benchmarks/speed.py

@@ -1,0 +1,101 @@
+"""MkDocs hooks: parts of the pages that are generated from the code at build time.
+
+A page asks for a generated part with an HTML comment on a line of its own:
+
+- ``<!-- generated: task-table -->``: a Markdown table of every :func:`wrappers.make_env` name
+  (from :func:`wrappers.list_tasks`), so the tasks page never lists a task that does not exist
+  or misses one that does;
+- ``<!-- generated: wrappers-list -->``: the output of ``python -m wrappers.list``;
+- ``<!-- generated: task-modules -->``: a mkdocstrings section per module of ``wrappers/tasks``
+  (the module docstring is each task family's documentation);
+- ``<!-- generated: api PACKAGE [FIRST ...] -->``: a mkdocstrings section per module of
+  ``PACKAGE`` (the ``FIRST`` ones in that order, then the others sorted), so that a module that
+  lands is in the API reference without an edit here.
+
+Modules are found on disk (``PACKAGE/*.py``), so a fresh clone documents exactly what is
+committed.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:  # document this checkout, not another installed copy
+    sys.path.insert(0, str(ROOT))
+_MARKER = re.compile(r"^<!-- generated: (?P<what>[\w-]+)(?P<args>[^>]*)-->\s*$", re.MULTILINE)
+
+
+def modules(package: str) -> list[str]:
+    """Public modules of a package folder: ``PACKAGE/NAME.py`` without a leading ``_``."""
+    folder = ROOT / package.replace(".", "/")
+    return sorted(p.stem for p in folder.glob("*.py") if not p.stem.startswith("_"))
+
+
+def _task_table() -> str:
+    from wrappers import list_tasks
+
+    lines = [
+        "| name | paper name | from | time-based reset every | reset penalty "
+        "| observation | action |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for row in list_tasks():
+        period = row["reset_period"]
+        obs = row["observation_shape"]
+        if isinstance(obs, dict):
+            obs = ", ".join(f"{k} {v}" for k, v in obs.items())
+        lines.append(
+            f"| `{row['name']}` | {row['paper_name']} | {row['base_task']} "
+            f"| {'never' if period is None else f'{period} steps'} | {row['reset_penalty']:g} "
+            f"| {obs} | {row['action_shape']} |"
+        )
+    return "\n".join(lines)
+
+
+def _wrappers_list() -> str:
+    from wrappers import list_tasks
+    from wrappers.list import format_table
+
+    return "```text\n$ python -m wrappers.list\n" + format_table(list_tasks()) + "\n```"
+
+
+def _directive(path: str, heading_level: int, **options: Any) -> str:
+    opts = "".join(
+        f"\n      {k}: {str(v).lower() if isinstance(v, bool) else v}" for k, v in options.items()
+    )
+    return f"::: {path}\n    options:\n      heading_level: {heading_level}{opts}\n"
+
+
+def _task_modules() -> str:
+    return "\n".join(_directive(f"wrappers.tasks.{m}", 3) for m in modules("wrappers.tasks"))
+
+
+def _api(args: list[str]) -> str:
+    package, first = args[0], args[1:]
+    found = modules(package)
+    order = [m for m in first if m in found] + [m for m in found if m not in first]
+    return "\n".join(_directive(f"{package}.{m}", 2) for m in order)
+
+
+def on_page_markdown(markdown: str, **kwargs: Any) -> str:
+    """Replace each ``<!-- generated: ... -->`` marker by its generated Markdown."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+    def render(match: re.Match[str]) -> str:
+        what, args = match.group("what"), match.group("args").split()
+        if what == "task-table":
+            return _task_table()
+        if what == "wrappers-list":
+            return _wrappers_list()
+        if what == "task-modules":
+            return _task_modules()
+        if what == "api":
+            return _api(args)
+        raise ValueError(f"unknown generated part {what!r} in the docs")
+
+    return _MARKER.sub(render, markdown)

@@ -1,0 +1,57 @@
+site_name: sb3-continuing
+site_description: Soft Actor-Critic without episode terminations and without time-based embodiment resets, for Stable-Baselines3
+docs_dir: docs
+site_dir: site
+strict: true
+# The griffe extension below is build code, not a page.
+exclude_docs: |
+  _ext/
+theme:
+  name: material
+  features:
+    - content.code.copy
+    - navigation.sections
+markdown_extensions:
+  - admonition
+  - attr_list
+  - md_in_html
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.arithmatex:
+      generic: true
+  - pymdownx.details
+  - pymdownx.highlight
+  - pymdownx.superfences
+extra_javascript:
+  - https://unpkg.com/mathjax@3/es5/tex-mml-chtml.js
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [.]
+          options:
+            extensions:
+              - docs/_ext/griffe_rst.py:SphinxToMarkdown
+            docstring_style: sphinx
+            show_source: false
+            show_root_heading: true
+            members_order: source
+            filters: ["!^_"]
+            merge_init_into_class: true
+hooks:
+  - docs/_ext/hooks.py
+nav:
+  - Home: index.md
+  - Getting started: getting_started.md
+  - Concepts:
+      - Continuing SAC: continuing_sac.md
+      - Tasks and resets: tasks.md
+      - Experiments and tuning: experiments.md
+      - Sweeps on many machines: sweeps.md
+      - Speed and memory: speed.md
+  - API reference:
+      - sb3_continuing: api/sb3_continuing.md
+      - wrappers: api/wrappers.md
