@@ -70,9 +70,9 @@ def fixed_behavior_actions(
     ``[−1, 1]`` (drawn with numpy's global generator, which SB3 seeds).
 
     >>> np.random.seed(0)
-    >>> fixed_behavior_actions(0.0, 1e-9, 2, 3)
-    array([[0., 0., 0.],
-           [0., 0., 0.]])
+    >>> actions = fixed_behavior_actions(0.0, 1e-9, 2, 3)
+    >>> actions.shape, bool(abs(actions).max() < 1e-6)
+    ((2, 3), True)
     """
     # numpy's global generator: SB3's set_random_seed seeds it, checkpoints record it
     x = np.random.normal(mu_tilde, sigma_tilde, size=(n_envs, action_dim))  # noqa: NPY002

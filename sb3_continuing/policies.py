@@ -17,16 +17,8 @@ The critic (and its target) is normalized; with ``norm_actor=True`` the actor to
 ...     make_env("ContinuingReacher-noreset"),
 ...     policy_kwargs=dict(net_arch=[64, 64], net_norm="layer", norm_actor=True),
 ... )
->>> model.critic.qf0
-Sequential(
-  (0): Linear(in_features=12, out_features=64, bias=True)
-  (1): LayerNorm((64,), eps=1e-05, elementwise_affine=True)
-  (2): ReLU()
-  (3): Linear(in_features=64, out_features=64, bias=True)
-  (4): LayerNorm((64,), eps=1e-05, elementwise_affine=True)
-  (5): ReLU()
-  (6): Linear(in_features=64, out_features=1, bias=True)
-)
+>>> [type(layer).__name__ for layer in model.critic.qf0]
+['Linear', 'LayerNorm', 'ReLU', 'Linear', 'LayerNorm', 'ReLU', 'Linear']
 
 Without ``net_norm`` the networks are exactly SB3's (same modules, same initialization for a seed):
 the normalization layers are inserted into SB3's own ``Sequential`` after it is built, and

@@ -19,7 +19,7 @@ class QScale:
     """Running scale η_Q of the batch's min-Q values (plain Python state, picklable).
 
     >>> scale = QScale()
-    >>> scale.update(th.arange(21.0))  # P95 − P5 = 19 − 1 = 18
+    >>> round(scale.update(th.arange(21.0)), 12)  # P95 − P5 = 19 − 1 = 18
     1.17
 
     :param decay: weight of the old value (paper: 0.99).
