@@ -49,9 +49,8 @@ class InterventionCallback(BaseCallback):
 
     def _on_training_start(self) -> None:
         if not isinstance(self.model, InterventionsMixin):
-            raise TypeError(
-                f"{type(self).__name__} needs a ContinuingSAC model, got {type(self.model).__name__}"
-            )
+            got = type(self.model).__name__
+            raise TypeError(f"{type(self).__name__} needs a ContinuingSAC model, got {got}")
         self._enable(self.model)
 
     def _enable(self, model: Any) -> None:

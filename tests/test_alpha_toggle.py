@@ -41,16 +41,19 @@ class ScheduledRewardEnv(gym.Env[np.ndarray, np.ndarray]):
 def test_toggle_turns_on_after_a_worse_period_and_off_after_a_better_one() -> None:
     toggle = AlphaToggle(alpha_tilde=0.05, period=3)
     toggle.observe_rewards(np.array([1.0, 2.0, 3.0]))  # period 1: mean 2
-    assert not toggle.on and toggle.newest_mean == pytest.approx(2.0)
+    assert not toggle.on
+    assert toggle.newest_mean == pytest.approx(2.0)
     toggle.observe_rewards(np.array([1.0, 1.0]))  # period 2 not complete yet
     assert not toggle.on
     toggle.observe_rewards(np.array([1.0]))  # period 2: mean 1 ≤ 2 → on
-    assert toggle.on and toggle.previous_mean == pytest.approx(2.0)
+    assert toggle.on
+    assert toggle.previous_mean == pytest.approx(2.0)
     toggle.observe_rewards(np.array([1.0, 1.0, 1.0]))  # mean 1 ≤ 1 (equal) → stays on
     assert toggle.on
     toggle.observe_rewards(np.array([1.0, 1.0, 1.3]))  # mean 1.1 > 1 → off
     assert not toggle.on
-    assert toggle.periods_completed == 4 and toggle.switches == 2
+    assert toggle.periods_completed == 4
+    assert toggle.switches == 2
 
 
 def test_toggle_window_fraction_counts_the_steps_after_the_switch() -> None:
@@ -74,7 +77,8 @@ def test_q_scaled_policy_loss_with_the_toggle_on_uses_alpha_tilde() -> None:
     model = ContinuingSAC(
         "MlpPolicy", ScheduledRewardEnv([0.0]), alpha_toggle=True, alpha_tilde=0.5, **TINY
     )
-    assert model.q_scale is not None and model.alpha_toggle_state is not None
+    assert model.q_scale is not None
+    assert model.alpha_toggle_state is not None
     model.alpha_toggle_state.on = True
     min_q = th.arange(21.0).reshape(-1, 1)  # η_Q becomes 1.17
     log_prob = th.full((21, 1), -2.0)
@@ -149,7 +153,8 @@ def test_toggle_state_and_eta_q_survive_save_and_load(tmp_path) -> None:
         state.previous_mean,
     )
     assert loaded.q_scale.eta_q == model.q_scale.eta_q != 1.0
-    assert loaded.alpha_tilde == 0.02 and loaded.alpha_toggle_period == 10
+    assert loaded.alpha_tilde == 0.02
+    assert loaded.alpha_toggle_period == 10
 
 
 def test_callback_and_keyword_are_one_mechanism() -> None:

@@ -130,7 +130,8 @@ def test_net_norm_survives_save_and_load(tmp_path) -> None:
     model = _model(net_norm="layer", norm_actor=True)
     model.save(tmp_path / "m.zip")
     loaded = ContinuingSAC.load(tmp_path / "m.zip", env=CountingEnv())
-    assert loaded.policy.net_norm == "layer" and loaded.policy.norm_actor is True
+    assert loaded.policy.net_norm == "layer"
+    assert loaded.policy.norm_actor is True
     obs = np.array([[1.0, 2.0]], dtype=np.float32)
     np.testing.assert_allclose(
         loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]

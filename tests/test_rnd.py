@@ -36,7 +36,8 @@ def test_networks_have_the_appendix_shapes() -> None:
     linear = [m for m in rnd.target if isinstance(m, th.nn.Linear)]
     assert [(m.in_features, m.out_features) for m in linear] == [(5, 256), (256, 256), (256, 256)]
     linear = [m for m in rnd.predictor if isinstance(m, th.nn.Linear)]
-    assert len(linear) == 5 and linear[-1].out_features == 256  # 4 hidden layers + output
+    assert len(linear) == 5
+    assert linear[-1].out_features == 256
     assert not any(p.requires_grad for p in rnd.target.parameters())
 
 
@@ -81,7 +82,8 @@ def test_predictor_trains_on_about_a_quarter_of_each_batch() -> None:
         rnd.train_step(th.randn(256, 3))
         fractions.append(rnd.last_update_fraction)
     assert 0.23 < np.mean(fractions) < 0.27  # 10240 Bernoulli(0.25) draws: sd 0.004
-    assert min(fractions) > 0 and max(fractions) < 0.4
+    assert min(fractions) > 0
+    assert max(fractions) < 0.4
 
 
 def test_predictor_loss_is_the_masked_mean_of_the_appendix() -> None:
@@ -120,7 +122,9 @@ def test_intrinsic_reward_enters_the_critic_target_only(monkeypatch: pytest.Monk
     monkeypatch.setattr(model, "_next_state_value", lambda data, ent: th.zeros(4, 1))
     batch = model._process_batch(_batch(th.randn(4, 2)))
     r_int = model._batch_intrinsic_reward
-    assert r_int is not None and r_int.shape == (4, 1) and float(r_int.abs().sum()) > 0
+    assert r_int is not None
+    assert r_int.shape == (4, 1)
+    assert float(r_int.abs().sum()) > 0
     target = model._critic_target(batch, th.tensor(0.1))
     # y = r + c_int·r_int − R̄ + γ·0
     np.testing.assert_allclose(target.numpy(), (1.0 + 3.0 * r_int - 0.25).numpy(), rtol=1e-6)
@@ -162,7 +166,8 @@ def test_rnd_state_survives_save_and_load(tmp_path) -> None:
 def test_rnd_callback_enables_the_same_module() -> None:
     model = ContinuingSAC("MlpPolicy", CountingEnv(), learning_starts=20, **TINY)
     model.learn(40, callback=RNDCallback(coef=1.0, rnd_kwargs=SMALL_RND))
-    assert model.rnd is not None and model.rnd_coef == 1.0
+    assert model.rnd is not None
+    assert model.rnd_coef == 1.0
     assert "train/intrinsic_reward" in model.logger.name_to_value
     _, _ = model._get_torch_save_params()
     assert "rnd" in model._get_torch_save_params()[0]
