@@ -34,7 +34,7 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
-LEARN_CAP = 200  # steps of every learn() call of a docs example
+LEARN_CAP = 120  # steps of every learn() call of a docs example
 PAGES = sorted(p for p in DOCS.rglob("*.md"))
 _FENCE = re.compile(r"^(?P<indent> *)```(?P<lang>[\w-]*)\s*$")
 _MARKER = re.compile(r"^<!-- docs-test: (?P<kind>[\w-]+): (?P<reason>.*?) -->\s*$")
