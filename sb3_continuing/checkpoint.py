@@ -367,6 +367,19 @@ _MONITOR_ATTRS = (
 )
 
 
+def _outer_spec(env: Any) -> Any:
+    """The ``EnvSpec`` that rebuilds the stack below SB3's ``Monitor`` (``None`` if unknown)."""
+    from wrappers.state import wrapper_chain
+
+    for layer in wrapper_chain(env):
+        if not isinstance(layer, Monitor):
+            try:
+                return copy.deepcopy(layer.spec)
+            except Exception:  # a wrapper that cannot describe itself
+                return None
+    return None
+
+
 def _sub_env_state(env: Any) -> dict[str, Any]:
     from wrappers.state import get_env_state, wrapper_chain
 
@@ -388,8 +401,7 @@ def _sub_env_state(env: Any) -> dict[str, Any]:
         for layer in wrapper_chain(env)
         if isinstance(layer, Monitor)
     ]
-    spec = getattr(env.unwrapped, "spec", None)
-    entry["spec"] = copy.deepcopy(spec) if spec is not None else None
+    entry["spec"] = _outer_spec(env)
     return entry
 
 
