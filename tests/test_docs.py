@@ -260,6 +260,9 @@ def test_check_command_catches_a_bad_flag() -> None:
 @pytest.mark.parametrize(
     "page", [p for p in PAGES if any(b.lang == "bash" for b in parse_blocks(p))], ids=_page_id
 )
+@pytest.mark.filterwarnings(
+    "ignore:.*found in sys.modules:RuntimeWarning"
+)  # runpy of a loaded module
 def test_bash_commands_are_valid(page: Path, capsys: Any) -> None:
     for block in parse_blocks(page):
         if block.lang != "bash" or block.marker == "skip":
