@@ -54,6 +54,7 @@ from sb3_continuing.buffers import CompactReplayBuffer
 from sb3_continuing.fast_update import (
     critic_only_parameters,
     frozen_parameters,
+    min_q,
     polyak_update_foreach,
     set_fused_adam,
 )
@@ -92,8 +93,9 @@ class ContinuingSAC(InterventionsMixin, SAC):
     :param ent_coef_learning_rate: learning rate of the temperature α (``None``:
         ``learning_rate``; paper: 1e-4, α̃-toggle section: 1e-3).
     :param fast_update: the same update with less waste (:mod:`sb3_continuing.fast_update`):
-        fused Adam, no gradient of the actor loss into the critics' weights, one-call Polyak
-        update. ``False``: SB3's way, for comparison.
+        fused Adam, the actor loss's gradient through the minimizing critic to the actions
+        only (none into the critics' weights), one-call Polyak update. ``False``: SB3's way,
+        for comparison.
 
     The default replay buffer for Box observations is
     :class:`~sb3_continuing.buffers.CompactReplayBuffer` (each observation stored once, as
@@ -597,8 +599,8 @@ class ContinuingSAC(InterventionsMixin, SAC):
     ) -> th.Tensor:
         """Hook: ``E[α·log π(a|s) − min_j Q_j(s, a)]``, ``a ~ π(·|s)`` (the negated J(θ)), or a
         variant of :mod:`sb3_continuing.policy_objective` chosen by the switches."""
-        q_values_pi = th.cat(self.critic(replay_data.observations, actions_pi), dim=1)
-        min_qf_pi, _ = th.min(q_values_pi, dim=1, keepdim=True)
+        # fast: ∂/∂a through the minimizing critic only (sb3_continuing.fast_update.min_q)
+        min_qf_pi = min_q(self.critic, replay_data.observations, actions_pi, self.fast_update)
         return self._policy_loss(min_qf_pi, log_prob, actions_pi, ent_coef)
 
     def _update_targets(self) -> None:

@@ -12,6 +12,11 @@ update from one state on one batch and compares every parameter):
   actor through ``a = π(s)`` and skips the weight gradients.
 - :func:`set_fused_adam`: Adam in one fused kernel for all tensors (``fused=True``) instead of a
   Python loop over tensors (SB3's default on CPU).
+- :func:`min_q`: the ``min_j Q_j(s, a)`` of the actor loss with a hand-written backward that
+  goes to the actions only, and through the critic that attains the minimum only (the gradient
+  of ``min`` is zero for the other one): per sample one critic's ``∂Q/∂a`` instead of both
+  critics' weight and input gradients. Used for critics that are plain ``Linear``/``ReLU``
+  stacks (SB3's, and ours without layer norm or pnorm); other critics take the autograd path.
 - :func:`polyak_update_foreach`: the target update ``θ̄ ← (1 − τ)·θ̄ + τ·θ`` for all tensors in
   two ``torch._foreach_*`` calls, with the same arithmetic as SB3's
   :func:`~stable_baselines3.common.utils.polyak_update` (bit-identical results).
@@ -30,8 +35,10 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
+from typing import Any
 
 import torch as th
+from torch import nn
 
 #: Optimizer classes whose ``fused=True`` implementation computes Adam's update.
 FUSABLE_OPTIMIZERS: tuple[type[th.optim.Optimizer], ...] = (th.optim.Adam, th.optim.AdamW)
@@ -153,3 +160,96 @@ def polyak_update_foreach(
     with th.no_grad():
         th._foreach_mul_(targets, 1 - tau)
         th._foreach_add_(targets, sources, alpha=tau)
+
+
+# ---------------------------------------------------------------------- min-Q of the actor loss
+def plain_mlp(module: nn.Module) -> list[nn.Linear] | None:
+    """The linear layers of ``module`` if it is ``Linear, ReLU, …, Linear`` (SB3's
+    ``create_mlp`` with ReLU), else ``None``."""
+    if not isinstance(module, nn.Sequential):
+        return None
+    layers = list(module)
+    if not layers or len(layers) % 2 != 1:
+        return None
+    linears = layers[0::2]
+    if not all(type(m) is nn.Linear for m in linears):
+        return None
+    if not all(type(m) is nn.ReLU for m in layers[1::2]):
+        return None
+    return linears  # type: ignore[return-value]
+
+
+def _critic_layers(critic: nn.Module) -> list[list[nn.Linear]] | None:
+    q_networks = getattr(critic, "q_networks", None)
+    if not q_networks or not hasattr(critic, "extract_features"):
+        return None
+    nets = [plain_mlp(q) for q in q_networks]
+    if any(n is None for n in nets):
+        return None
+    return nets  # type: ignore[return-value]
+
+
+def supports_fast_min_q(critic: nn.Module) -> bool:
+    """Whether :func:`min_q` takes the hand-written path for ``critic`` (an SB3
+    ``ContinuousCritic`` whose Q-networks are plain ``Linear``/``ReLU`` stacks)."""
+    return _critic_layers(critic) is not None
+
+
+class _MinQ(th.autograd.Function):
+    """``min_j Q_j([f, a])`` with the gradient with respect to ``a`` only."""
+
+    @staticmethod
+    def forward(
+        ctx: Any, actions: th.Tensor, features: th.Tensor, nets: list[list[nn.Linear]]
+    ) -> th.Tensor:
+        x = th.cat([features, actions], dim=1)
+        q_values, masks = [], []
+        for linears in nets:
+            h, net_masks = x, []
+            for layer in linears[:-1]:
+                h = th.relu(nn.functional.linear(h, layer.weight, layer.bias))
+                net_masks.append(h > 0)
+            q_values.append(nn.functional.linear(h, linears[-1].weight, linears[-1].bias))
+            masks.append(net_masks)
+        min_q, argmin = th.min(th.cat(q_values, dim=1), dim=1, keepdim=True)
+        ctx.nets, ctx.masks, ctx.argmin = nets, masks, argmin.squeeze(1)
+        ctx.n_features = features.shape[1]
+        return min_q
+
+    @staticmethod
+    def backward(ctx: Any, grad_out: th.Tensor) -> tuple[th.Tensor | None, None, None]:
+        nets, n_features = ctx.nets, ctx.n_features
+        grad_actions = grad_out.new_zeros(grad_out.shape[0], nets[0][0].in_features - n_features)
+        for j, linears in enumerate(nets):
+            rows = (ctx.argmin == j).nonzero().squeeze(1)
+            if rows.numel() == 0:
+                continue
+            delta = grad_out[rows] @ linears[-1].weight  # ∂q/∂h of the last hidden layer
+            for k in range(len(linears) - 2, -1, -1):
+                delta = delta * ctx.masks[j][k][rows]  # ReLU
+                weight = linears[k].weight
+                delta = delta @ (weight if k > 0 else weight[:, n_features:])
+            grad_actions[rows] = delta
+        return grad_actions, None, None
+
+
+def min_q(critic: nn.Module, obs: th.Tensor, actions: th.Tensor, fast: bool = True) -> th.Tensor:
+    """``min_j Q_j(s, a)`` (shape ``(batch, 1)``) for the actor loss: differentiable with
+    respect to ``actions`` (not the critic's weights in the fast path).
+
+    The fast path (``fast=True`` and :func:`supports_fast_min_q`) gives the same values as
+    ``th.cat(critic(obs, actions), 1).min(1)`` and the same gradient with respect to
+    ``actions``; other critics, or ``fast=False``, run exactly that expression.
+
+    :param critic: an SB3 ``ContinuousCritic``.
+    :param obs: the batch's observations.
+    :param actions: ``a ~ π(·|s)``, a tensor that requires a gradient.
+    :param fast: take the hand-written path where the critic allows it.
+    """
+    nets = _critic_layers(critic) if fast else None
+    if nets is None:
+        q_values = th.cat(critic(obs, actions), dim=1)
+        return th.min(q_values, dim=1, keepdim=True)[0]
+    with th.no_grad():
+        features = critic.extract_features(obs, critic.features_extractor)  # type: ignore[operator]
+    return _MinQ.apply(actions, features, nets)

@@ -16,8 +16,10 @@ from sb3_continuing import ContinuingSAC
 from sb3_continuing.fast_update import (
     critic_only_parameters,
     frozen_parameters,
+    min_q,
     polyak_update_foreach,
     set_fused_adam,
+    supports_fast_min_q,
 )
 
 # One entry per setting that changes what train() computes; each intervention keyword of
@@ -184,3 +186,28 @@ def test_set_fused_adam_switches_both_ways_and_keeps_the_state() -> None:
     th.testing.assert_close(p.detach(), th.full((3,), 0.8))
     assert set_fused_adam([opt], enabled=False) == []
     assert opt.param_groups[0]["fused"] is None
+
+
+def test_min_q_gradient_goes_through_the_minimizing_critic_to_the_actions() -> None:
+    model = ContinuingSAC(
+        "MlpPolicy", gym.make("Pendulum-v1"), policy_kwargs=dict(net_arch=[16, 8]), seed=1
+    )
+    critic = model.critic
+    obs = th.randn(64, 3)
+    actions = th.rand(64, 1, requires_grad=True)
+    q1, q2 = critic(obs, actions)
+    assert 0 < int((q1 < q2).sum()) < 64, "both critics should be the minimum somewhere"
+    expected = th.minimum(q1, q2)
+    (grad_expected,) = th.autograd.grad(expected.sum() * 3.0, actions)
+    got = min_q(critic, obs, actions, fast=True)
+    (grad_got,) = th.autograd.grad(got.sum() * 3.0, actions)
+    th.testing.assert_close(got, expected.detach(), rtol=0, atol=0)
+    th.testing.assert_close(grad_got, grad_expected, rtol=1e-6, atol=1e-7)
+    assert supports_fast_min_q(critic)
+    layer_norm = ContinuingSAC(
+        "MlpPolicy", gym.make("Pendulum-v1"), policy_kwargs=dict(net_arch=[8], net_norm="layer")
+    )
+    assert not supports_fast_min_q(layer_norm.critic)  # falls back to the autograd path
+    out = min_q(layer_norm.critic, obs, actions, fast=True)
+    assert out.grad_fn is not None
+    assert "Min" in type(out.grad_fn).__name__
