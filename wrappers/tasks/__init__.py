@@ -6,6 +6,7 @@ modules each add a line.
 
 from wrappers.tasks import ball_pull_up as ball_pull_up
 from wrappers.tasks import corridor_ant as corridor_ant
+from wrappers.tasks import dmc as dmc
 from wrappers.tasks import fetch_reach as fetch_reach
 from wrappers.tasks import locomotion as locomotion
 from wrappers.tasks import point_maze as point_maze
