@@ -156,6 +156,16 @@ class ContinuingFetchReach(MujocoFetchReachEnv):
                 self.data.mocap_pos[0], self.box_low - offset, self.box_high - offset
             )
 
+    def _render_callback(self) -> None:
+        # Show the goal. FetchReach moves the target site and runs mj_forward, which refreshes
+        # derived arrays (xpos) that the next step reads: recording a video would then change
+        # the training trajectory. Here the site's world position is written directly (the
+        # site hangs from the fixed floor body), and nothing else is touched.
+        site_id = self._model_names.site_name2id["target0"]
+        body_id = int(self.model.site_bodyid[site_id])
+        self.model.site_pos[site_id] = self.goal - self.data.xpos[body_id]
+        self.data.site_xpos[site_id] = self.goal
+
     def _sample_goal(self) -> np.ndarray:
         if self._keep_goal:
             return self.goal.copy()

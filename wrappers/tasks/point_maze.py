@@ -145,6 +145,9 @@ class ContinuingPointMaze(PointMazeEnv):
         if reached:
             self.reaches += 1
             self.update_goal(achieved)  # draws until the new goal is > 0.45 m from the ball
+            # The target site hangs from the world body: show it at once in a rendered frame.
+            sid = self.target_site_id
+            self.point_env.data.site_xpos[sid] = self.point_env.model.site_pos[sid]
         reward = self._reach_reward if reached else 0.0
         info.update(
             original_reward=float(reached),  # PointMaze's sparse reward
