@@ -327,3 +327,24 @@ def test_sac_runs_with_a_narrow_resnet18() -> None:
 def test_sac_runs_with_the_full_resnet18() -> None:
     # About 200 s on one core (50 gradient steps of batch 16 through four ResNet-18 passes).
     _sac_100_steps(ResNet18Extractor, {})
+
+
+def test_wrappers_state_round_trip() -> None:
+    from wrappers.state import get_env_state, set_env_state
+
+    a, b = make_env("BallPullUp-reset"), make_env("BallPullUp-reset")
+    a.reset(seed=2)
+    b.reset(seed=3)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, size=(260, 2)).astype(np.float32)
+    for act in actions[:200]:
+        a.step(act)
+    set_env_state(b, get_env_state(a))
+    for act in actions[200:]:  # across the time-based reset at step 250
+        oa, ra, _, ta, _ = a.step(act)
+        ob, rb, _, tb, _ = b.step(act)
+        np.testing.assert_array_equal(oa["image"], ob["image"])
+        np.testing.assert_array_equal(oa["proprio"], ob["proprio"])
+        assert (ra, ta) == (rb, tb)
+        if ta:
+            np.testing.assert_array_equal(a.reset()[0]["image"], b.reset()[0]["image"])
