@@ -54,13 +54,21 @@ from sb3_continuing.checkpoint import (
     STATE_FILE,
     CheckpointCallback,
     _load,
+    checkpoint_step,
     latest_checkpoint,
     restore_buffer,
     restore_state,
     verify_checkpoint,
 )
 
-__all__ = ["load_checkpoint", "open_logger", "resume", "trim_progress_csv"]
+__all__ = [
+    "load_checkpoint",
+    "open_logger",
+    "resume",
+    "resume_run",
+    "run_dir_of",
+    "trim_progress_csv",
+]
 
 _TRUSTED_PACKAGES = ("stable_baselines3", "sb3_contrib", "sb3_continuing")
 _SAME = object()
@@ -299,3 +307,40 @@ def open_logger(
                 f"unknown log format {fmt!r}; accepted: stdout, csv, tensorboard, log, json"
             )
     return Logger(folder=str(folder), output_formats=outputs)
+
+
+# ------------------------------------------------------------------------------ run folders
+def run_dir_of(path: str | Path) -> Path:
+    """The run folder of a ``--resume`` path: the run folder itself, its ``checkpoints``
+    folder, or one checkpoint in it.
+
+    :raises FileNotFoundError: if ``path`` does not exist.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"--resume: {path} does not exist")
+    if checkpoint_step(path) is not None:
+        path = path.parent
+    if path.name == "checkpoints" and not (path / "config.yml").exists():
+        path = path.parent
+    return path
+
+
+def resume_run(
+    path: str | Path, env: gym.Env | VecEnv, log_formats: Sequence[str]
+) -> tuple[BaseAlgorithm, Path]:
+    """The model of a run folder's newest intact checkpoint, its logs reopened for appending.
+
+    Used by ``python -m sb3_continuing.train --resume DIR``; new checkpoints go to the same
+    ``DIR/checkpoints``.
+
+    :param path: the run folder, its ``checkpoints`` folder or one checkpoint.
+    :param env: a fresh environment built from the run's config.
+    :param log_formats: SB3 logger formats of the run.
+    :return: ``(model, run_dir)``.
+    """
+    model = load_checkpoint(path, env)
+    checkpoint = Path(PENDING[model]["checkpoint"])
+    run_dir = checkpoint.parent.parent
+    model.set_logger(open_logger(run_dir, log_formats, resume_step=int(model.num_timesteps)))
+    return model, run_dir

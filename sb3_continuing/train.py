@@ -77,6 +77,8 @@ class RunResult:
     :param num_timesteps: steps taken.
     :param stopped: True if ``on_window`` stopped the run early.
     :param model: the trained model.
+    :param interrupted: ``"SIGTERM"``/``"SIGINT"`` if a signal stopped the run after a
+        checkpoint (resume it with ``--resume``), else None.
     """
 
     run_dir: Path
@@ -85,6 +87,7 @@ class RunResult:
     num_timesteps: int
     stopped: bool = False
     model: BaseAlgorithm | None = field(default=None, repr=False)
+    interrupted: str | None = None
 
 
 def next_run_dir(parent: str | Path, name: str) -> Path:
@@ -151,8 +154,6 @@ def _config_callbacks(config: RunConfig, run_dir: Path) -> list[BaseCallback]:
 
 def video_callback(every_steps: int, run_dir: Path) -> BaseCallback:
     """``sb3_continuing.video.VideoRecorderCallback`` writing into ``run_dir/videos``."""
-    if every_steps <= 0:
-        raise ValueError(f"--video-every must be a positive number of steps, got {every_steps}")
     try:
         from sb3_continuing.video import VideoRecorderCallback
     except ImportError as exc:
@@ -192,6 +193,8 @@ def run_experiment(
     log_formats: Sequence[str] = LOG_FORMATS_QUIET,
     save_model: bool = True,
     verbose: int = 0,
+    checkpoint_interval_steps: int | None = None,
+    resume: str | Path | None = None,
 ) -> RunResult:
     """Train one run and write its folder.
 
@@ -214,6 +217,12 @@ def run_experiment(
     :param log_formats: SB3 logger formats.
     :param save_model: write ``model.zip`` at the end.
     :param verbose: SB3 verbosity.
+    :param checkpoint_interval_steps: write the whole learning state to
+        ``{run_dir}/checkpoints`` every this many steps, at the end and on SIGTERM/SIGINT
+        (:mod:`sb3_continuing.checkpoint`); ``None``: no checkpoints.
+    :param resume: continue the run of this folder (run folder, its ``checkpoints`` or one
+        checkpoint) from its newest intact checkpoint, up to ``config.n_timesteps``
+        (:func:`sb3_continuing.resume.resume_run`).
     :raises ValueError: for bad input (unknown task, bad values...).
     """
     if config.n_timesteps <= 0:
@@ -225,9 +234,18 @@ def run_experiment(
         if run_dir is not None
         else next_run_dir(Path(log_dir) / config.algo, config.env)
     )
-    model = build_model(config, verbose=verbose)
-    folder.mkdir(parents=True, exist_ok=True)
-    model.set_logger(configure(str(folder), list(log_formats)))
+    if video_every is not None:
+        if video_every <= 0:
+            raise ValueError(f"--video-every must be a positive number of steps, got {video_every}")
+        config.env_kwargs.setdefault("render_mode", "rgb_array")  # the recorder renders
+    if resume is not None:  # the model, simulator and logs of the checkpoint (no env reset)
+        from sb3_continuing.resume import resume_run
+
+        model, folder = resume_run(resume, _make_env(config), list(log_formats))
+    else:
+        model = build_model(config, verbose=verbose)
+        folder.mkdir(parents=True, exist_ok=True)
+        model.set_logger(configure(str(folder), list(log_formats)))
     write_run_files(config, folder, model)
 
     all_callbacks: list[BaseCallback] = []
@@ -241,21 +259,34 @@ def run_experiment(
         all_callbacks.append(metrics)
         learn_kwargs["log_interval"] = None  # no episode-end dumps between the step schedule
     all_callbacks += _config_callbacks(config, folder)
-    if video_every:
+    if video_every is not None:
         all_callbacks.append(video_callback(video_every, folder))
     all_callbacks += list(callbacks)
     watcher = None
     if on_window is not None:
         watcher = _WindowWatcher(lambda: metrics, on_window)
         all_callbacks.append(watcher)
+    checkpointer = None
+    if checkpoint_interval_steps is not None or resume is not None:
+        from sb3_continuing.checkpoint import CheckpointCallback
+
+        checkpointer = CheckpointCallback(folder / "checkpoints", checkpoint_interval_steps)
+        all_callbacks.append(checkpointer)  # last: it restores the others' schedules
 
     start = time.time()
-    model.learn(
-        config.n_timesteps,
-        callback=CallbackList(all_callbacks),
-        progress_bar=progress_bar,
-        **learn_kwargs,
-    )
+    try:
+        model.learn(
+            config.n_timesteps - (model.num_timesteps if resume is not None else 0),
+            callback=CallbackList(all_callbacks),
+            progress_bar=progress_bar,
+            reset_num_timesteps=resume is None,
+            **learn_kwargs,
+        )
+    except FloatingPointError as exc:  # NonFiniteTrainingError: name the last good checkpoint
+        if checkpointer is not None and hasattr(exc, "with_checkpoint"):
+            last = checkpointer.last_checkpoint
+            raise exc.with_checkpoint(str(last) if last else None) from None
+        raise
     if save_model:
         model.save(str(folder / "model.zip"))
     model.logger.close()
@@ -269,6 +300,7 @@ def run_experiment(
         num_timesteps=int(model.num_timesteps),
         stopped=bool(watcher is not None and watcher.stopped),
         model=model,
+        interrupted=checkpointer.interrupted if checkpointer is not None else None,
     )
     if verbose:
         print(
@@ -282,7 +314,11 @@ def run_experiment(
 def build_parser() -> ArgumentParser:
     """The training command's arguments (rl-zoo's flag names where they exist)."""
     p = ArgumentParser(prog=PROG, description="Train continuing SAC or SAC from a zoo config.")
-    p.add_argument("--env", required=True, help="task name, e.g. ContinuingReacher-noreset")
+    p.add_argument(
+        "--env",
+        default=None,
+        help="task name, e.g. ContinuingReacher-noreset (required unless --resume)",
+    )
     p.add_argument(
         "-conf",
         "--conf-file",
@@ -339,6 +375,22 @@ def build_parser() -> ArgumentParser:
         metavar="KEY:VALUE",
         help="override hyper-parameters, e.g. learning_starts:50",
     )
+    p.add_argument(
+        "--resume",
+        default=None,
+        metavar="DIR",
+        help="continue the run in DIR (run folder or its checkpoints) from its newest intact "
+        "checkpoint; -n sets a new total",
+    )
+    p.add_argument(
+        "--checkpoint-interval-steps",
+        dest="checkpoint_interval_steps",
+        type=int,
+        default=10_000,
+        metavar="N",
+        help="checkpoint the whole learning state every N steps into RUN/checkpoints "
+        "(0: only on SIGTERM/SIGINT and at the end)",
+    )
     p.add_argument("--progress", action="store_true", help="show a progress bar")
     p.add_argument("--verbose", action="store_true", help="tracebacks for errors")
     return p
@@ -347,10 +399,35 @@ def build_parser() -> ArgumentParser:
 def parse_args(argv: Sequence[str] | None = None) -> Any:
     """Parse and check the command line (bad values raise ``ValueError``)."""
     args = build_parser().parse_args(argv)
+    if args.checkpoint_interval_steps < 0:
+        raise ValueError(
+            f"--checkpoint-interval-steps must be >= 0 (0: no periodic checkpoints), got "
+            f"{args.checkpoint_interval_steps}"
+        )
+    if args.resume is None and args.env is None:
+        raise ValueError("--env is required (or --resume DIR to continue a run)")
+    if args.resume is not None:
+        from sb3_continuing.resume import run_dir_of
+
+        run_dir = run_dir_of(args.resume)
+        if not (run_dir / "config.yml").is_file():
+            raise FileNotFoundError(f"--resume: {run_dir} has no config.yml (not a run folder)")
+        for flag, value in (
+            ("-conf", args.conf_file),
+            ("--seed", args.seed),
+            ("--preset", args.preset),
+            ("-params", args.hyperparams),
+        ):
+            if value is not None:
+                raise ValueError(
+                    f"{flag} cannot be combined with --resume (the run keeps its config.yml)"
+                )
     if args.n_timesteps is not None and args.n_timesteps <= 0:
         raise ValueError(f"-n/--n-timesteps must be positive, got {args.n_timesteps}")
     if args.seed is not None and args.seed < 0:
         raise ValueError(f"--seed must be >= 0, got {args.seed}")
+    if args.video_every is not None and args.video_every <= 0:
+        raise ValueError(f"--video-every must be a positive number of steps, got {args.video_every}")
     if args.eval_freq < 0 or args.eval_episodes <= 0:
         raise ValueError("--eval-freq must be >= 0 and --eval-episodes > 0")
     return args
@@ -391,7 +468,16 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def body() -> int:
         args = parse_args(argv)
-        config = config_from_args(args)
+        if args.resume is not None:
+            from sb3_continuing.resume import run_dir_of
+
+            config = load_run_dir_config(run_dir_of(args.resume))
+            if args.env is not None and args.env != config.env:
+                raise ValueError(f"--env {args.env} differs from the resumed run's {config.env}")
+            if args.n_timesteps is not None:
+                config.n_timesteps = args.n_timesteps
+        else:
+            config = config_from_args(args)
         result = run_experiment(
             config,
             log_dir=args.log_dir,
@@ -399,10 +485,18 @@ def main(argv: Sequence[str] | None = None) -> int:
             video_every=args.video_every,
             log_formats=LOG_FORMATS_CLI,
             verbose=1,
+            checkpoint_interval_steps=args.checkpoint_interval_steps or None,
+            resume=args.resume,
         )
-        with (result.run_dir / "args.yml").open("w") as f:
+        name = "args.yml" if args.resume is None else f"args-resume-{result.num_timesteps}.yml"
+        with (result.run_dir / name).open("w") as f:
             yaml.safe_dump(vars(args), f)
         print(f"Log path: {result.run_dir}")
+        if result.interrupted:
+            print(
+                f"{result.interrupted}: stopped after a checkpoint; continue with "
+                f"{PROG} --resume {result.run_dir}"
+            )
         return 0
 
     return run_main(PROG, body, wants_verbose(argv))
