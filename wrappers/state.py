@@ -298,7 +298,8 @@ def set_env_state(env: gym.Env, state: dict[str, Any]) -> None:
     base = layers[-1]
     _set_sim(base, state["sim"])
     if state["np_random"] is not None:
-        base.np_random = _set_rng(state["np_random"])
+        # the private attribute: some envs (shimmy's) redefine the public setter
+        base._np_random = _set_rng(state["np_random"])
         if hasattr(base, "_np_random_seed"):
             base._np_random_seed = state["np_random_seed"]
     for key, space in (
