@@ -59,6 +59,7 @@ from sb3_continuing.fast_update import (
     set_fused_adam,
 )
 from sb3_continuing.interventions import InterventionsMixin
+from sb3_continuing.nan_guard import check_finite
 from sb3_continuing.policies import (
     ContinuingCnnPolicy,
     ContinuingMultiInputPolicy,
@@ -468,10 +469,15 @@ class ContinuingSAC(InterventionsMixin, SAC):
         )
 
     def _log_train(self, key: str, value: float | th.Tensor) -> None:
-        """Collect a per-gradient-step value; the mean is recorded at the end of ``train``."""
-        self._train_stats[key].append(
-            float(value.item() if isinstance(value, th.Tensor) else value)
-        )
+        """Collect a per-gradient-step value; the mean is recorded at the end of ``train``.
+
+        A loss that is NaN or infinite stops training here, before its optimizer step, with
+        :class:`~sb3_continuing.nan_guard.NonFiniteTrainingError` naming it and the step.
+        """
+        number = float(value.item() if isinstance(value, th.Tensor) else value)
+        if "loss" in key:
+            check_finite(key, number, self.num_timesteps)
+        self._train_stats[key].append(number)
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         """SAC's update (same order as SB3) with the differential TD target, through hooks."""

@@ -119,6 +119,20 @@ def test_nan_reward_stops_at_the_loss_and_keeps_the_good_checkpoint(tmp_path: Pa
     assert all(bool(th.isfinite(p).all()) for p in loaded.policy.parameters())
 
 
+def test_the_update_itself_stops_before_the_optimizer_step() -> None:
+    """Without any callback: ContinuingSAC checks each loss before its optimizer step."""
+    model = ContinuingSAC("MlpPolicy", NaNRewardEnv(bad_step=30), **TINY)
+    before = [p.detach().clone() for p in model.critic.parameters()]
+    model.learn(29)
+    trained = [p.detach().clone() for p in model.critic.parameters()]
+    assert any(not th.equal(a, b) for a, b in zip(before, trained, strict=True))
+    with pytest.raises(NonFiniteTrainingError, match=r"^train/critic_loss is nan at step 30"):
+        model.learn(10, reset_num_timesteps=False)
+    # the critic step with the NaN loss was not taken
+    for a, b in zip(trained, model.critic.parameters(), strict=True):
+        assert th.equal(a, b.detach())
+
+
 def test_nan_before_learning_starts_is_caught_at_the_checkpoint(tmp_path: Path) -> None:
     model = ContinuingSAC(
         "MlpPolicy", NaNRewardEnv(bad_step=70), **{**TINY, "learning_starts": 500}
