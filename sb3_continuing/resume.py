@@ -328,7 +328,7 @@ def run_dir_of(path: str | Path) -> Path:
 
 def resume_run(
     path: str | Path, env: gym.Env | VecEnv, log_formats: Sequence[str]
-) -> tuple[BaseAlgorithm, Path]:
+) -> tuple[BaseAlgorithm, Path, int | None]:
     """The model of a run folder's newest intact checkpoint, its logs reopened for appending.
 
     Used by ``python -m sb3_continuing.train --resume DIR``; new checkpoints go to the same
@@ -337,10 +337,12 @@ def resume_run(
     :param path: the run folder, its ``checkpoints`` folder or one checkpoint.
     :param env: a fresh environment built from the run's config.
     :param log_formats: SB3 logger formats of the run.
-    :return: ``(model, run_dir)``.
+    :return: ``(model, run_dir, interval_steps)``, the last the run's checkpoint interval.
     """
     model = load_checkpoint(path, env)
-    checkpoint = Path(PENDING[model]["checkpoint"])
+    pending = PENDING[model]
+    checkpoint = Path(pending["checkpoint"])
     run_dir = checkpoint.parent.parent
     model.set_logger(open_logger(run_dir, log_formats, resume_step=int(model.num_timesteps)))
-    return model, run_dir
+    interval = pending["manifest"].get("extra", {}).get("interval_steps")
+    return model, run_dir, interval

@@ -62,6 +62,8 @@ from sb3_continuing.config import (
 PROG = "python -m sb3_continuing.train"
 LOG_FORMATS_CLI: tuple[str, ...] = ("stdout", "csv", "tensorboard")
 LOG_FORMATS_QUIET: tuple[str, ...] = ("csv", "tensorboard")
+#: Steps between checkpoints of the training command (``--checkpoint-interval-steps``).
+DEFAULT_CHECKPOINT_INTERVAL = 10_000
 
 #: ``on_window(step, online_average_reward) -> keep_going`` hook called after each window.
 WindowHook = Callable[[int, float], bool]
@@ -219,7 +221,8 @@ def run_experiment(
     :param verbose: SB3 verbosity.
     :param checkpoint_interval_steps: write the whole learning state to
         ``{run_dir}/checkpoints`` every this many steps, at the end and on SIGTERM/SIGINT
-        (:mod:`sb3_continuing.checkpoint`); ``None``: no checkpoints.
+        (:mod:`sb3_continuing.checkpoint`); 0: only at the end and on a signal; ``None``: no
+        checkpoints (with ``resume``: the resumed run's interval).
     :param resume: continue the run of this folder (run folder, its ``checkpoints`` or one
         checkpoint) from its newest intact checkpoint, up to ``config.n_timesteps``
         (:func:`sb3_continuing.resume.resume_run`).
@@ -241,7 +244,9 @@ def run_experiment(
     if resume is not None:  # the model, simulator and logs of the checkpoint (no env reset)
         from sb3_continuing.resume import resume_run
 
-        model, folder = resume_run(resume, _make_env(config), list(log_formats))
+        model, folder, previous = resume_run(resume, _make_env(config), list(log_formats))
+        if checkpoint_interval_steps is None:  # keep the run's own schedule
+            checkpoint_interval_steps = previous or 0
     else:
         model = build_model(config, verbose=verbose)
         folder.mkdir(parents=True, exist_ok=True)
@@ -270,7 +275,7 @@ def run_experiment(
     if checkpoint_interval_steps is not None or resume is not None:
         from sb3_continuing.checkpoint import CheckpointCallback
 
-        checkpointer = CheckpointCallback(folder / "checkpoints", checkpoint_interval_steps)
+        checkpointer = CheckpointCallback(folder / "checkpoints", checkpoint_interval_steps or None)
         all_callbacks.append(checkpointer)  # last: it restores the others' schedules
 
     start = time.time()
@@ -386,10 +391,10 @@ def build_parser() -> ArgumentParser:
         "--checkpoint-interval-steps",
         dest="checkpoint_interval_steps",
         type=int,
-        default=10_000,
+        default=None,
         metavar="N",
         help="checkpoint the whole learning state every N steps into RUN/checkpoints "
-        "(0: only on SIGTERM/SIGINT and at the end)",
+        "(default 10000, or the resumed run's; 0: only on SIGTERM/SIGINT and at the end)",
     )
     p.add_argument("--progress", action="store_true", help="show a progress bar")
     p.add_argument("--verbose", action="store_true", help="tracebacks for errors")
@@ -399,7 +404,7 @@ def build_parser() -> ArgumentParser:
 def parse_args(argv: Sequence[str] | None = None) -> Any:
     """Parse and check the command line (bad values raise ``ValueError``)."""
     args = build_parser().parse_args(argv)
-    if args.checkpoint_interval_steps < 0:
+    if args.checkpoint_interval_steps is not None and args.checkpoint_interval_steps < 0:
         raise ValueError(
             f"--checkpoint-interval-steps must be >= 0 (0: no periodic checkpoints), got "
             f"{args.checkpoint_interval_steps}"
@@ -427,7 +432,9 @@ def parse_args(argv: Sequence[str] | None = None) -> Any:
     if args.seed is not None and args.seed < 0:
         raise ValueError(f"--seed must be >= 0, got {args.seed}")
     if args.video_every is not None and args.video_every <= 0:
-        raise ValueError(f"--video-every must be a positive number of steps, got {args.video_every}")
+        raise ValueError(
+            f"--video-every must be a positive number of steps, got {args.video_every}"
+        )
     if args.eval_freq < 0 or args.eval_episodes <= 0:
         raise ValueError("--eval-freq must be >= 0 and --eval-episodes > 0")
     return args
@@ -485,7 +492,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             video_every=args.video_every,
             log_formats=LOG_FORMATS_CLI,
             verbose=1,
-            checkpoint_interval_steps=args.checkpoint_interval_steps or None,
+            checkpoint_interval_steps=(
+                DEFAULT_CHECKPOINT_INTERVAL
+                if args.checkpoint_interval_steps is None and args.resume is None
+                else args.checkpoint_interval_steps
+            ),
             resume=args.resume,
         )
         name = "args.yml" if args.resume is None else f"args-resume-{result.num_timesteps}.yml"
