@@ -724,19 +724,23 @@ SWITCHES: dict[str, Switch] = {
     "q_scaled_objective": Switch("policy objective Q/η_Q − α̂ log π/|A|", _kw("q_scaled_objective")),
     "reward_penalty": Switch("τ of the reward action penalty −τ‖a‖²", _kw("reward_action_penalty")),
     "policy_penalty": Switch("λ of the policy action penalty λ‖a‖₂", _kw("policy_action_penalty")),
-    "c_int": Switch("RND on, with intrinsic reward coefficient c_int", _kw("rnd_c_int")),
+    "c_int": Switch("RND on, with intrinsic reward coefficient c_int", _kw("rnd_coef")),
     "network_reset_period": Switch(
         "re-initialize actor and critics every N steps", _kw("network_reset_interval")
     ),
     "network_reset_variant": Switch(
-        "'none', 'alpha' or 'target_entropy'", _kw("network_reset_variant")
+        "'keep_alpha', 'alpha' or 'target_entropy'", _kw("network_reset_variant")
     ),
     # diagnostics of section 4
-    "entropy_in_policy_objective": Switch("False: drop −α log π from J(θ)", _kw("policy_entropy")),
-    "critic_mode": Switch("'learned', 'fixed' or 'nonstationary'", _kw("critic_mode")),
-    "entropy_only_objective": Switch("J^H(θ) = −α^s log π", _kw("entropy_only_objective")),
-    "fixed_mu": Switch("act with this fixed mean μ̃", _kw("fixed_mu")),
-    "fixed_sigma": Switch("act with this fixed standard deviation σ̃", _kw("fixed_sigma")),
+    "policy_objective": Switch(
+        "'sac', 'no_entropy' (drop −α log π) or 'entropy_only' (J^H = −α^s log π)",
+        _kw("policy_objective"),
+    ),
+    "critic_mode": Switch(
+        "'learned', 'fixed' (never trained) or 'reinitialized' (every step)", _kw("critic_mode")
+    ),
+    "fixed_mu": Switch("act with a = tanh(x), x ~ N(μ̃, σ̃): the fixed mean μ̃", _kw("mu_tilde")),
+    "fixed_sigma": Switch("the fixed standard deviation σ̃", _kw("sigma_tilde")),
 }
 
 

@@ -56,6 +56,7 @@ import shutil
 import socket
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -84,6 +85,17 @@ def is_journal(url: str) -> bool:
     return url.startswith("journal:") or url.endswith((".log", ".journal"))
 
 
+def normalize_url(url: str) -> str:
+    """``postgresql://`` with the installed driver: SQLAlchemy 2.1 means psycopg 3 by it, this
+    project installs psycopg2 (``postgresql+psycopg2://``)."""
+    if url.startswith(("postgresql://", "postgres://")):
+        import importlib.util
+
+        if importlib.util.find_spec("psycopg") is None and importlib.util.find_spec("psycopg2"):
+            return "postgresql+psycopg2://" + url.split("://", 1)[1]
+    return url
+
+
 def make_storage(
     url: str,
     heartbeat_interval: int | None = DEFAULT_HEARTBEAT_S,
@@ -109,6 +121,7 @@ def make_storage(
             f"storage {url!r} is not a URL; use sqlite:///FILE.db, postgresql://USER:PW@HOST/DB, "
             "journal:FILE or FILE.log"
         )
+    url = normalize_url(url)
     engine_kwargs: dict[str, Any] = {}
     if url.startswith("sqlite:///"):
         path = Path(url.removeprefix("sqlite:///"))
@@ -136,7 +149,7 @@ def make_storage(
 
 def dashboard_command(url: str) -> str:
     """The ``optuna-dashboard`` command that watches this storage."""
-    return f"optuna-dashboard {mask_password(url.removeprefix('journal:'))}"
+    return f"optuna-dashboard {mask_password(normalize_url(url).removeprefix('journal:'))}"
 
 
 # ------------------------------------------------------------------------------ the grid
@@ -265,6 +278,7 @@ def work(spec: SweepSpec) -> GridStatus:
     :return: the final status as this worker saw it.
     """
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     exp = load_experiment(spec.experiment, spec.budget)
     storage = make_storage(spec.storage, spec.heartbeat_interval, spec.grace_period, spec.max_retry)
     study = optuna.load_study(study_name=spec.study_name, storage=storage, sampler=_sampler(exp))

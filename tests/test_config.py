@@ -29,25 +29,10 @@ from sb3_continuing.config import (
 # Model keywords that experiment switches map to but that ContinuingSAC does not take yet (the
 # interventions are being written). A switch that resolves to any *other* unknown keyword fails
 # here; once a keyword lands, test_pending_keywords_are_still_pending asks to remove it.
-PENDING_KEYWORDS = {
-    "alpha_toggle",
-    "alpha_tilde",
-    "alpha_toggle_period",
-    "q_scaled_objective",
-    "reward_action_penalty",
-    "policy_action_penalty",
-    "rnd_c_int",
-    "network_reset_interval",
-    "network_reset_variant",
-    "policy_entropy",
-    "critic_mode",
-    "entropy_only_objective",
-    "fixed_mu",
-    "fixed_sigma",
-}
+PENDING_KEYWORDS: set[str] = set()
 # policy_kwargs of the normalized policies (sb3_continuing/policies.py), pending until
 # ContinuingSAC's "MlpPolicy" is that policy.
-PENDING_POLICY_KEYWORDS = {"net_norm", "norm_actor"}
+PENDING_POLICY_KEYWORDS: set[str] = set()
 # Tasks named by experiment files that the task registry does not have yet.
 PENDING_TASKS = {
     "ContinuingFetchReach-reset",
@@ -175,6 +160,9 @@ def test_pending_keywords_are_still_pending() -> None:
     assert not landed, f"remove {sorted(landed)} from PENDING_KEYWORDS: they are keywords now"
     used = {k for sw in SWITCHES.values() for k in sw.to_kwargs(1) if k != "policy_kwargs"}
     assert used >= PENDING_KEYWORDS, "every pending keyword is the target of a switch"
+    # and every switch reaches a keyword that exists (or is pending)
+    known = set(inspect.signature(ContinuingSAC.__init__).parameters) | PENDING_KEYWORDS
+    assert used <= known, f"switches to unknown keywords: {sorted(used - known)}"
     policy = ContinuingSAC.policy_aliases["MlpPolicy"]
     landed_pk = PENDING_POLICY_KEYWORDS & set(inspect.signature(policy.__init__).parameters)
     assert not landed_pk, f"remove {sorted(landed_pk)} from PENDING_POLICY_KEYWORDS"

@@ -1,6 +1,6 @@
 # fig:converged_q_log_pi_effect_r_bar_ReacherNoReset-v5 (a): continuing SAC without the entropy
 # term in the policy objective, 50,000 steps, with a critic that is re-initialized every step
-# (non-stationary), frozen after initialization (fixed), or learned (baseline).
+# (non-stationary: critic_mode reinitialized), frozen after initialization (fixed), or learned (baseline).
 figure: fig:converged_q_log_pi_effect_r_bar_ReacherNoReset-v5
 description: Exploration without resets relies on a changing Q function.
 conf: continuing_sac.yml
@@ -24,5 +24,5 @@ settings:
   - name: no_entropy
     label: "no entropy term"
     env: ContinuingReacher-noreset
-    switches: {entropy_in_policy_objective: false}
-    grid: {critic_mode: [nonstationary, fixed, learned]}
+    switches: {policy_objective: no_entropy}
+    grid: {critic_mode: [reinitialized, fixed, learned]}

@@ -24,7 +24,7 @@ settings:
   - name: entropy_only
     label: "J^H (entropy only)"
     env: ContinuingReacher-noreset
-    switches: {entropy_only_objective: true}
+    switches: {policy_objective: entropy_only}
     grid: {target_entropy: [-2.0, -1.0, 0.0, 0.5, 1.0, 1.34]}
   - name: original
     label: "J (original objective)"

@@ -1,0 +1,190 @@
+"""The training command: run folders in rl-zoo's layout, and one-line errors for bad input."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from sb3_continuing import ContinuingSAC, make_env
+from sb3_continuing.config import load_run_config
+from sb3_continuing.train import load_run_dir_config, main, next_run_dir, run_experiment
+
+ROOT = Path(__file__).resolve().parent.parent
+TINY = [
+    "learning_starts:50",
+    "batch_size:32",
+    "buffer_size:1000",
+    "log_interval_steps:100",
+    "policy_kwargs:dict(net_arch=[32, 32])",
+]
+
+
+def test_cli_run_writes_the_run_folder(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    argv = ["--env", "ContinuingReacher-noreset", "--seed", "3", "-n", "300", "-f", str(tmp_path)]
+    assert main([*argv, "-params", *TINY]) == 0
+    run = tmp_path / "continuing_sac" / "ContinuingReacher-noreset_1"
+    assert f"Log path: {run}" in capsys.readouterr().out
+    names = {p.name for p in run.iterdir()}
+    assert {"config.yml", "args.yml", "progress.csv", "model.zip", "hyperparameters.json"} <= names
+    assert any(n.startswith("events.out.tfevents") for n in names)
+    progress = pd.read_csv(run / "progress.csv")
+    assert progress["time/total_timesteps"].tolist() == [100, 200, 300]
+    config = load_run_dir_config(run)
+    assert (config.seed, config.n_timesteps, config.preset) == (3, 300, "paper")
+    assert config.model_kwargs()["critic_learning_rate"] == 1e-4
+    model = ContinuingSAC.load(run / "model.zip", env=make_env("ContinuingReacher-noreset"))
+    assert model.batch_size == 32
+    # rl-zoo's numbering: the next run of the same task is _2
+    assert next_run_dir(tmp_path / "continuing_sac", "ContinuingReacher-noreset").name.endswith(
+        "_2"
+    )
+
+
+def test_online_average_is_the_mean_of_the_logged_windows(tmp_path: Path) -> None:
+    cfg = load_run_config(
+        "ContinuingReacher-reset",
+        n_timesteps=300,
+        seed=0,
+        hyperparams={
+            "learning_starts": 50,
+            "batch_size": 32,
+            "log_interval_steps": 100,
+            "buffer_size": 1000,
+            "policy_kwargs": {"net_arch": [32]},
+        },
+    )
+    result = run_experiment(cfg, run_dir=tmp_path / "run")
+    progress = pd.read_csv(tmp_path / "run" / "progress.csv")
+    assert len(progress) == 3
+    # equal windows: the whole-run mean reward is the mean of the window means
+    assert result.online_average_reward == pytest.approx(progress["continuing/avg_reward"].mean())
+    assert result.last_window["step"] == 300.0
+
+
+def test_episodic_baseline_logs_on_the_step_schedule(tmp_path: Path) -> None:
+    argv = ["--env", "ContinuingReacher-reset", "--algo", "sac", "--seed", "0", "-n", "200"]
+    assert main([*argv, "-f", str(tmp_path), "-params", *TINY]) == 0
+    run = tmp_path / "sac" / "ContinuingReacher-reset_1"
+    progress = pd.read_csv(run / "progress.csv")
+    # episodes end every 50 steps, but rows are only the two 100-step windows
+    assert progress["time/total_timesteps"].tolist() == [100, 200]
+    assert progress["continuing/time_resets"].tolist() == [2.0, 4.0]
+    assert yaml.safe_load((run / "config.yml").read_text())["algo"] == "sac"
+
+
+def test_deployed_eval_flag(tmp_path: Path) -> None:
+    argv = ["--env", "ContinuingReacher-noreset", "--seed", "0", "-n", "200", "-f", str(tmp_path)]
+    assert main([*argv, "--eval-freq", "100", "--eval-episodes", "1", "-params", *TINY]) == 0
+    progress = pd.read_csv(
+        tmp_path / "continuing_sac" / "ContinuingReacher-noreset_1" / "progress.csv"
+    )
+    assert np.nanmax(progress["eval/steps"]) == 50.0  # one episode of the -reset task
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("sb3_continuing.video") is None,
+    reason="sb3_continuing.video (VideoRecorderCallback) is not there; --video-every is wired",
+)
+def test_video_flag(tmp_path: Path) -> None:
+    argv = ["--env", "ContinuingReacher-noreset", "--seed", "0", "-n", "200", "-f", str(tmp_path)]
+    assert main([*argv, "--video-every", "100", "-params", *TINY]) == 0
+    videos = tmp_path / "continuing_sac" / "ContinuingReacher-noreset_1" / "videos"
+    assert any(videos.iterdir())
+
+
+BAD_INPUT = [
+    (
+        ["--env", "ContinuingRecher-noreset"],
+        "unknown task 'ContinuingRecher-noreset'. Did you mean 'ContinuingReacher-noreset'?",
+    ),
+    (
+        ["--env", "ContinuingReacher-noreset", "-conf", "/nonexistent.yml"],
+        "config file '/nonexistent.yml' does not exist",
+    ),
+    (
+        ["--env", "ContinuingReacher-noreset", "-params", "lerning_rate:0.1"],
+        "unknown key 'lerning_rate'",
+    ),
+    (
+        ["--env", "ContinuingReacher-noreset", "-params", "r_bar_step_size:-0.001"],
+        "r_bar_step_size must be > 0",
+    ),
+    (
+        ["--env", "ContinuingReacher-noreset", "-params", "buffer_size:10"],
+        "buffer_size (10) must be >= batch_size (256)",
+    ),
+    (
+        ["--env", "ContinuingReacher-noreset", "-n", "-5"],
+        "-n/--n-timesteps must be positive, got -5",
+    ),
+    (
+        ["--env", "ContinuingReacher-noreset", "--preset", "fast"],
+        "unknown preset 'fast'; accepted: paper",
+    ),
+    (
+        ["--env", "ContinuingReacher-noreset", "--algo", "ppo"],
+        "argument --algo: invalid choice: 'ppo'",
+    ),
+    (
+        [
+            "--env",
+            "ContinuingReacher-noreset",
+            "-params",
+            "policy_kwargs:__import__('os').getcwd()",
+        ],
+        "is not a literal",
+    ),
+    (
+        ["--env", "ContinuingReacher-noreset", "--video-every", "0"],
+        "--video-every must be a positive",
+    ),
+]
+
+
+@pytest.mark.parametrize(("argv", "message"), BAD_INPUT, ids=[m[:30] for _, m in BAD_INPUT])
+def test_bad_input_is_one_line(
+    argv: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    with pytest.raises(SystemExit) as info:
+        sys.exit(main([*argv, "-f", str(tmp_path)]))
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert err.startswith("python -m sb3_continuing.train: error: ")
+    assert message in err
+    assert "Traceback" not in err
+    assert not (tmp_path / "continuing_sac").exists() or message.startswith("--video")
+
+
+def test_bad_input_in_a_real_process_and_verbose_traceback(tmp_path: Path) -> None:
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [
+        sys.executable,
+        "-m",
+        "sb3_continuing.train",
+        "--env",
+        "ContinuingReacher-noreset",
+        "-f",
+        str(tmp_path),
+        "-params",
+        "gamma:2",
+    ]
+    quiet = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env, timeout=120)
+    assert quiet.returncode == 2
+    # gymnasium-robotics 1.4.2 prints a notice about Adroit tasks whenever it is imported
+    lines = [ln for ln in quiet.stderr.splitlines() if not ln.startswith("AdroitHand")]
+    assert len(lines) == 1, quiet.stderr
+    assert "gamma must be in (0, 1], got 2" in quiet.stderr
+    loud = subprocess.run(
+        [*cmd, "--verbose"], capture_output=True, text=True, cwd=ROOT, env=env, timeout=120
+    )
+    assert loud.returncode != 0
+    assert "Traceback" in loud.stderr

@@ -1,0 +1,96 @@
+"""Tuning: the study records the online average reward that the runs logged."""
+
+from __future__ import annotations
+
+import uuid
+from pathlib import Path
+
+import numpy as np
+import optuna
+import pandas as pd
+import pytest
+
+from sb3_continuing.tune import TUNE_PARAMS, TuneSpec, main, run_tuning, sampled_kwargs
+
+TINY = {
+    "learning_starts": 50,
+    "batch_size": 32,
+    "buffer_size": 1000,
+    "log_interval_steps": 100,
+    "policy_kwargs": {"net_arch": [32]},
+}
+
+
+def test_paper_grids() -> None:
+    assert TUNE_PARAMS["reward_penalty"].grid == pytest.approx([1e-5, 1e-4, 1e-3, 1e-2, 1e-1, 1.0])
+    assert TUNE_PARAMS["policy_penalty"].grid == pytest.approx([1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1])
+    assert TUNE_PARAMS["c_int"].grid == (0.3, 1.0, 3.0)
+    assert sampled_kwargs({"r_bar_step_size": 3e-4}) == {"r_bar_step_size": 3e-4}
+    # the interventions' keywords come through the one switch table of sb3_continuing.config
+    assert sampled_kwargs({"policy_penalty": 0.01}) == {"policy_action_penalty": 0.01}
+    assert sampled_kwargs({"reward_penalty": 0.1}) == {"reward_action_penalty": 0.1}
+    assert sampled_kwargs({"c_int": 3.0}) == {"rnd_coef": 3.0}
+
+
+def test_two_trial_study_records_the_logged_objective(tmp_path: Path) -> None:
+    spec = TuneSpec(
+        env="ContinuingReacher-reset",
+        params=("r_bar_step_size",),
+        storage=f"sqlite:///{tmp_path / 'tune.db'}",
+        study_name=f"test-{uuid.uuid4().hex[:8]}",
+        sampler="grid",
+        n_trials=2,
+        n_timesteps=300,
+        hyperparams=TINY,
+        log_dir=str(tmp_path / "runs"),
+    )
+    run_tuning(spec, n_jobs=1)
+    study = optuna.load_study(study_name=spec.study_name, storage=spec.storage)
+    trials = study.get_trials(states=[optuna.trial.TrialState.COMPLETE])
+    assert len(trials) == 2
+    values = {t.params["r_bar_step_size"] for t in trials}
+    assert len(values) == 2
+    assert values <= set(TUNE_PARAMS["r_bar_step_size"].grid)
+    for trial in trials:
+        progress = pd.read_csv(Path(trial.user_attrs["run_dir"]) / "progress.csv")
+        windows = progress["continuing/avg_reward"].to_numpy()
+        assert len(windows) == 3
+        # objective: the mean reward over the whole run = mean of the three equal windows
+        assert trial.value == pytest.approx(windows.mean())
+        # reported every window: the running online average at steps 100, 200, 300
+        running = np.cumsum(windows) / np.arange(1, 4)
+        assert sorted(trial.intermediate_values) == [100, 200, 300]
+        assert [trial.intermediate_values[s] for s in (100, 200, 300)] == pytest.approx(running)
+        cfg = (Path(trial.user_attrs["run_dir"]) / "config.yml").read_text()
+        assert f"r_bar_step_size: {trial.params['r_bar_step_size']}" in cfg
+
+
+def test_unreachable_storage_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    rc = main(
+        [
+            "--env",
+            "ContinuingReacher-reset",
+            "--param",
+            "c_int",
+            "-n",
+            "100",
+            "--storage",
+            "postgresql://u:secret@127.0.0.1:1/nowhere",
+            "--log-dir",
+            str(tmp_path),
+        ]
+    )
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.count("\n") == 1, err
+    assert "cannot reach storage postgresql+psycopg2://u:***@127.0.0.1:1/nowhere" in err
+    assert "secret" not in err
+
+
+def test_unknown_param_is_one_line(capsys: pytest.CaptureFixture) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["--env", "ContinuingReacher-reset", "--param", "tau", "--storage", "sqlite://"])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "argument --param: invalid choice: 'tau'" in err
