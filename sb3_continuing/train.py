@@ -135,6 +135,14 @@ class _WindowWatcher(BaseCallback):
         self._last_step = -1.0
         self.stopped = False
 
+    def report_last(self) -> None:
+        """Report a window recorded after the last callback call (at the run's final step)."""
+        metrics = self._source()
+        step = metrics.last_window.get("step", -1.0)
+        if step > self._last_step:
+            self._last_step = step
+            self._on_window(int(step), float(metrics.online_average_reward))
+
     def _on_step(self) -> bool:
         metrics = self._source()
         step = metrics.last_window.get("step", -1.0)
@@ -292,6 +300,8 @@ def run_experiment(
             last = checkpointer.last_checkpoint
             raise exc.with_checkpoint(str(last) if last else None) from None
         raise
+    if watcher is not None and not watcher.stopped:
+        watcher.report_last()  # the window logged on the last step comes after the callbacks
     if save_model:
         model.save(str(folder / "model.zip"))
     model.logger.close()
