@@ -3,6 +3,7 @@ saved (replay buffer rows, generators, simulator, Monitor), the directory lock, 
 
 from __future__ import annotations
 
+import csv
 import hashlib
 import json
 import random
@@ -289,3 +290,41 @@ def test_logs_reopen_without_doubled_steps(tmp_path: Path) -> None:
     assert lines[0].split(",")[:2] == ["time/total_timesteps", "continuing/avg_reward"]
     assert lines[3].split(",")[:2] == ["300", "3.5"]
     assert len(lines) == 4
+
+
+# ----------------------------------------------------------------------------- the CLI
+def test_cli_resume_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    from sb3_continuing.train import main
+
+    cases = {
+        ("--resume", str(tmp_path / "gone")): "does not exist",
+        ("--resume", str(tmp_path)): "has no config.yml (not a run folder)",
+        ("--env", "ContinuingReacher-reset", "--checkpoint-interval-steps", "-1"): ">= 0",
+        (): "--env is required (or --resume DIR",
+    }
+    for argv, expected in cases.items():
+        assert main(list(argv)) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1
+        assert expected in err
+
+
+def test_run_experiment_resumes_a_run_folder(tmp_path: Path) -> None:
+    from sb3_continuing.config import load_run_config
+    from sb3_continuing.train import load_run_dir_config, run_experiment
+
+    hyper = {k: v for k, v in TINY.items() if k not in ("seed", "device")}
+    config = load_run_config(
+        "ContinuingReacher-noreset", n_timesteps=100, seed=0, hyperparams=hyper
+    )
+    first = run_experiment(config, run_dir=tmp_path / "run", checkpoint_interval_steps=50)
+    assert _steps(tmp_path / "run" / "checkpoints") == [50, 100]
+    config = load_run_dir_config(first.run_dir)
+    config.n_timesteps = 150
+    second = run_experiment(config, run_dir=tmp_path / "other", resume=first.run_dir)
+    assert second.run_dir == first.run_dir  # continues in place
+    assert second.num_timesteps == 150
+    assert _steps(tmp_path / "run" / "checkpoints") == [100, 150]  # the interval carried over
+    with (tmp_path / "run" / "progress.csv").open() as f:
+        steps = [int(float(r["time/total_timesteps"])) for r in csv.DictReader(f)]
+    assert steps == [50, 100, 150]
