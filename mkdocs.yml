@@ -48,6 +48,7 @@ nav:
   - Getting started: getting_started.md
   - Concepts:
       - Continuing SAC: continuing_sac.md
+      - Interventions: interventions.md
       - Tasks and resets: tasks.md
       - Experiments and tuning: experiments.md
       - Sweeps on many machines: sweeps.md

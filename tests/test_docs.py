@@ -368,20 +368,36 @@ def test_docstring_rewrite_fences_doctests_and_converts_roles_and_tables() -> No
     ]
 
 
-def test_hooks_generate_the_task_table_from_the_registry() -> None:
+def test_hooks_generate_tables_and_api_sections(monkeypatch: pytest.MonkeyPatch) -> None:
     sys.path.insert(0, str(DOCS / "_ext"))
     try:
         hooks = importlib.import_module("hooks")
     finally:
         sys.path.pop(0)
-    from wrappers import task_names
+    import wrappers
 
+    rows = [
+        {"name": "A-noreset", "paper_name": "a", "base_task": "A-v5", "reset_period": None,
+         "reset_penalty": 50.0, "observation_shape": (3,), "action_shape": (1,)},
+        {"name": "A-reset", "paper_name": "a", "base_task": "A-v5", "reset_period": 1000,
+         "reset_penalty": 50.0, "observation_shape": (3,), "action_shape": (1,)},
+        {"name": "B-reset", "paper_name": "b", "base_task": "B-v1", "reset_period": 50,
+         "reset_penalty": 0.0, "observation_shape": {"image": (8, 8, 3), "proprio": (4,)},
+         "action_shape": (2,)},
+    ]  # fmt: skip
+    monkeypatch.setattr(wrappers, "list_tasks", lambda pattern=None: rows)
     md = hooks.on_page_markdown("x\n<!-- generated: task-table -->\ny\n")
-    rows = re.findall(r"^\| `([\w-]+)` \|", md, flags=re.MULTILINE)
-    assert rows == task_names()
-    api = hooks.on_page_markdown("<!-- generated: api wrappers registry -->\n")
-    assert api.startswith("::: wrappers.registry\n")
-    assert "::: wrappers.state" in api
+    assert "| `A-noreset` | a | A-v5 | never | 50 | (3,) | (1,) |" in md
+    assert "| `A-reset` | a | A-v5 | 1000 steps | 50 | (3,) | (1,) |" in md
+    assert "| `B-reset` | b | B-v1 | 50 steps | 0 | image (8, 8, 3), proprio (4,) | (2,) |" in md
+    assert md.startswith("x\n| name |")
+    assert md.endswith("|\ny\n")
+    spaces = hooks.on_page_markdown("<!-- generated: task-spaces -->\n")
+    assert "| `A` | `Box` | `Box` |" in spaces
+    assert "| `B` | `Box` | `Dict` (image, proprio) |" in spaces
+    api = hooks.on_page_markdown("<!-- generated: api wrappers state registry -->\n")
+    assert api.startswith("::: wrappers.state\n")
+    assert api.index("::: wrappers.registry") < api.index("::: wrappers.list")
     with pytest.raises(ValueError, match="unknown generated part"):
         hooks.on_page_markdown("<!-- generated: nothing -->\n")
 

@@ -5,6 +5,7 @@ A page asks for a generated part with an HTML comment on a line of its own:
 - ``<!-- generated: task-table -->``: a Markdown table of every :func:`wrappers.make_env` name
   (from :func:`wrappers.list_tasks`), so the tasks page never lists a task that does not exist
   or misses one that does;
+- ``<!-- generated: task-spaces -->``: the task families grouped by action and observation space;
 - ``<!-- generated: wrappers-list -->``: the output of ``python -m wrappers.list``;
 - ``<!-- generated: task-modules -->``: a mkdocstrings section per module of ``wrappers/tasks``
   (the module docstring is each task family's documentation);
@@ -57,6 +58,27 @@ def _task_table() -> str:
     return "\n".join(lines)
 
 
+def _task_spaces() -> str:
+    """Task families grouped by their spaces (the "Can I use?" table of the tasks page)."""
+    from wrappers import list_tasks
+
+    groups: dict[tuple[str, str], list[str]] = {}
+    for row in list_tasks():
+        if row["reset_period"] is None:
+            continue  # the -noreset twin has the same spaces
+        obs = row["observation_shape"]
+        kind = f"`Dict` ({', '.join(obs)})" if isinstance(obs, dict) else "`Box`"
+        groups.setdefault(("`Box`", kind), []).append(row["name"].removesuffix("-reset"))
+    lines = ["| tasks | action | observation |", "| --- | --- | --- |"]
+    for (act, obs), names in groups.items():
+        dmc = [n for n in names if n.startswith("DMC-")]
+        shown = [f"`{n}`" for n in names if n not in dmc]
+        if dmc:
+            shown.append(f"`DMC-<domain>-<task>` ({len(dmc)} tasks)")
+        lines.append(f"| {', '.join(shown)} | {act} | {obs} |")
+    return "\n".join(lines)
+
+
 def _wrappers_list() -> str:
     from wrappers import list_tasks
     from wrappers.list import format_table
@@ -90,6 +112,8 @@ def on_page_markdown(markdown: str, **kwargs: Any) -> str:
         what, args = match.group("what"), match.group("args").split()
         if what == "task-table":
             return _task_table()
+        if what == "task-spaces":
+            return _task_spaces()
         if what == "wrappers-list":
             return _wrappers_list()
         if what == "task-modules":
