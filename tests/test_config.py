@@ -34,14 +34,7 @@ PENDING_KEYWORDS: set[str] = set()
 # ContinuingSAC's "MlpPolicy" is that policy.
 PENDING_POLICY_KEYWORDS: set[str] = set()
 # Tasks named by experiment files that the task registry does not have yet.
-PENDING_TASKS = {
-    "ContinuingFetchReach-reset",
-    "ContinuingFetchReach-noreset",
-    "ContinuingFetchReach0.1-reset",
-    "ContinuingFetchReach0.1-noreset",
-    "ContinuingPointMaze-reset",
-    "ContinuingPointMaze-noreset",
-}
+PENDING_TASKS: set[str] = set()
 TINY = {"policy_kwargs": {"net_arch": [32, 32]}, "buffer_size": 1000, "learning_starts": 50}
 
 

@@ -34,19 +34,19 @@ settings:
     label: "ContinuingFetchReach, α̃-toggle-LN"
     env: ContinuingFetchReach-noreset
     switches: {alpha_toggle: true, q_scaled_objective: true, alpha_tilde: 0.02, net_norm: layer, norm_actor: true}
-  - {name: ContinuingFetchReach0_1_reset, label: "ContinuingFetchReach0.1, resets", env: ContinuingFetchReach0.1-reset}
-  - {name: ContinuingFetchReach0_1_noreset, label: "ContinuingFetchReach0.1, no resets", env: ContinuingFetchReach0.1-noreset}
-  - name: ContinuingFetchReach0_1_toggle
-    label: "ContinuingFetchReach0.1, α̃-toggle"
-    env: ContinuingFetchReach0.1-noreset
+  - {name: ContinuingFetchReach01_reset, label: "ContinuingFetchReach01, resets", env: ContinuingFetchReach01-reset}
+  - {name: ContinuingFetchReach01_noreset, label: "ContinuingFetchReach01, no resets", env: ContinuingFetchReach01-noreset}
+  - name: ContinuingFetchReach01_toggle
+    label: "ContinuingFetchReach01, α̃-toggle"
+    env: ContinuingFetchReach01-noreset
     switches: {alpha_toggle: true, q_scaled_objective: true, alpha_tilde: 0.02}
-  - name: ContinuingFetchReach0_1_layer_norm
-    label: "ContinuingFetchReach0.1, layer norm"
-    env: ContinuingFetchReach0.1-noreset
+  - name: ContinuingFetchReach01_layer_norm
+    label: "ContinuingFetchReach01, layer norm"
+    env: ContinuingFetchReach01-noreset
     switches: {net_norm: layer, norm_actor: true}
-  - name: ContinuingFetchReach0_1_toggle_ln
-    label: "ContinuingFetchReach0.1, α̃-toggle-LN"
-    env: ContinuingFetchReach0.1-noreset
+  - name: ContinuingFetchReach01_toggle_ln
+    label: "ContinuingFetchReach01, α̃-toggle-LN"
+    env: ContinuingFetchReach01-noreset
     switches: {alpha_toggle: true, q_scaled_objective: true, alpha_tilde: 0.02, net_norm: layer, norm_actor: true}
   - {name: ContinuingPointMaze_reset, label: "ContinuingPointMaze, resets", env: ContinuingPointMaze-reset}
   - {name: ContinuingPointMaze_noreset, label: "ContinuingPointMaze, no resets", env: ContinuingPointMaze-noreset}
