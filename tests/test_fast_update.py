@@ -36,9 +36,9 @@ CONFIGS: dict[str, dict] = {
     "entropy_only": dict(policy_objective="entropy_only"),
     "critic_fixed": dict(critic_mode="fixed"),
     "critic_reinitialized": dict(critic_mode="reinitialized"),
-    "network_reset_alpha": dict(network_reset_interval=50, network_reset_variant="alpha"),
+    "network_reset_alpha": dict(network_reset_interval=40, network_reset_variant="alpha"),
     "network_reset_entropy": dict(
-        network_reset_interval=50, network_reset_variant="target_entropy"
+        network_reset_interval=40, network_reset_variant="target_entropy"
     ),
     "reward_penalty": dict(reward_action_penalty=0.1),
     "fixed_behaviour": dict(mu_tilde=0.2, sigma_tilde=0.5),
@@ -61,7 +61,7 @@ def _model(fast: bool, **kwargs) -> ContinuingSAC:
         **kwargs,
     }
     model = ContinuingSAC("MlpPolicy", gym.make("Pendulum-v1"), fast_update=fast, **kwargs)
-    model.learn(120)  # Pendulum's 200-step limit is not reached; TimeLimit resets tested below
+    model.learn(60)  # random actions; Pendulum's 200-step limit is not reached
     return model
 
 

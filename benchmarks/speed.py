@@ -1,0 +1,144 @@
+"""Steps per second of ContinuingSAC against SB3's SAC, with the same hyper-parameters.
+
+    python benchmarks/speed.py [--steps 1000] [--repeats 3] [--device cpu|cuda] [--threads 1]
+        [--envs ContinuingReacher-noreset ContinuingHumanoid-noreset]
+
+For each task both algorithms get the same settings (MlpPolicy 256×256, batch 256, one update
+per environment step, ``learning_starts`` small, same seed); after a warm-up the two are timed
+in turns, A B A B, ``--repeats`` times for ``--steps`` steps each, so that drifts of a shared
+machine hit both alike. ContinuingSAC runs with its defaults (``fast_update=True``, the compact
+replay buffer). Prints a table (median steps/s of each, their ratio, threads, torch version,
+CPU) and, last, ``speedup_min=<the smaller ratio over the tasks>``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+from typing import Any
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+import torch as th
+from stable_baselines3 import SAC
+from stable_baselines3.common.base_class import BaseAlgorithm
+
+from sb3_continuing import ContinuingSAC, make_env
+
+DEFAULT_ENVS = ("ContinuingReacher-noreset", "ContinuingHumanoid-noreset")
+
+
+def cpu_model() -> str:
+    """The CPU's model name from ``/proc/cpuinfo`` (or the platform's processor string)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def hyperparameters(args: argparse.Namespace) -> dict[str, Any]:
+    """The settings shared by both algorithms."""
+    return dict(
+        learning_rate=3e-4,
+        buffer_size=args.buffer_size,
+        learning_starts=args.learning_starts,
+        batch_size=256,
+        tau=0.005,
+        gamma=0.99,
+        train_freq=1,
+        gradient_steps=1,
+        policy_kwargs=dict(net_arch=[256, 256]),
+        device=args.device,
+        seed=args.seed,
+        verbose=0,
+    )
+
+
+def time_learn(model: BaseAlgorithm, steps: int) -> float:
+    """Seconds of ``model.learn(steps)`` continuing where the last call stopped."""
+    if model.device.type == "cuda":
+        th.cuda.synchronize()
+    start = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False)
+    if model.device.type == "cuda":
+        th.cuda.synchronize()
+    return time.perf_counter() - start
+
+
+def bench_env(env_id: str, args: argparse.Namespace) -> dict[str, Any]:
+    """Steps per second of SAC and ContinuingSAC on ``env_id``, timed A B A B."""
+    kwargs = hyperparameters(args)
+    models: dict[str, BaseAlgorithm] = {
+        "SAC": SAC("MlpPolicy", make_env(env_id), **kwargs),
+        "ContinuingSAC": ContinuingSAC("MlpPolicy", make_env(env_id), **kwargs),
+    }
+    for model in models.values():  # warm-up: collection, the first updates, allocations
+        model.learn(args.learning_starts + args.warmup)
+    rates: dict[str, list[float]] = {name: [] for name in models}
+    for _ in range(args.repeats):
+        for name, model in models.items():
+            rates[name].append(args.steps / time_learn(model, args.steps))
+    sac, cont = (float(np.median(rates[n])) for n in ("SAC", "ContinuingSAC"))
+    pair_ratios = [c / s for s, c in zip(rates["SAC"], rates["ContinuingSAC"], strict=True)]
+    return dict(
+        env=env_id,
+        sac=sac,
+        continuing=cont,
+        ratio=cont / sac,
+        pair_ratios=pair_ratios,
+        rates=rates,
+    )
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--steps", type=int, default=1000, help="timed steps per repeat")
+    parser.add_argument("--repeats", type=int, default=3, help="A B turns per task")
+    parser.add_argument("--warmup", type=int, default=200, help="untimed steps after learning")
+    parser.add_argument("--learning-starts", type=int, default=100)
+    parser.add_argument("--buffer-size", type=int, default=1_000_000)
+    parser.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--envs", nargs="+", default=list(DEFAULT_ENVS))
+    args = parser.parse_args(argv)
+    for name in ("steps", "repeats", "threads"):
+        if getattr(args, name) <= 0:
+            parser.error(f"--{name} must be positive, got {getattr(args, name)}")
+    if args.device == "cuda" and not th.cuda.is_available():
+        parser.error("--device cuda: no CUDA device is available")
+    return args
+
+
+def main(argv: list[str] | None = None) -> float:
+    args = parse_args(argv)
+    th.set_num_threads(args.threads)
+    results = [bench_env(env_id, args) for env_id in args.envs]
+    device = th.cuda.get_device_name() if args.device == "cuda" else cpu_model()
+    print(
+        f"torch {th.__version__} | threads {th.get_num_threads()} | device {args.device} "
+        f"({device}) | cores {os.cpu_count()} | {args.repeats}x{args.steps} timed steps, "
+        f"A B alternated after {args.learning_starts}+{args.warmup} warm-up steps"
+    )
+    print(f"| {'task':28s} | SAC steps/s | ContinuingSAC steps/s | ratio | ratio per turn |")
+    print(f"| {'-' * 28} | ---: | ---: | ---: | --- |")
+    for r in results:
+        turns = ", ".join(f"{x:.2f}" for x in r["pair_ratios"])
+        print(
+            f"| {r['env']:28s} | {r['sac']:.1f} | {r['continuing']:.1f} | {r['ratio']:.2f} "
+            f"| {turns} |"
+        )
+    speedup_min = min(r["ratio"] for r in results)
+    print(f"speedup_min={speedup_min:.3f}")
+    return speedup_min
+
+
+if __name__ == "__main__":
+    main()

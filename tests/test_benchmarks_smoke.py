@@ -1,0 +1,55 @@
+"""The benchmark scripts run and print their tables and last lines (tiny budgets, not timed)."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+def _load(name: str) -> ModuleType:
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", BENCHMARKS / f"{name}.py")
+    assert spec is not None
+    assert spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_speed_prints_a_row_per_task_and_speedup_min_last(capsys) -> None:
+    speed = _load("speed")
+    argv = ["--steps", "4", "--repeats", "2", "--warmup", "1", "--learning-starts", "3"]
+    result = speed.main([*argv, "--buffer-size", "500"])
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert re.fullmatch(r"speedup_min=\d+\.\d{3}", lines[-1])
+    assert float(lines[-1].split("=")[1]) == pytest.approx(result, abs=5e-4)
+    assert "torch " in lines[0]
+    assert "threads 1" in lines[0]
+    rows = [line for line in lines if line.startswith("| Continuing")]
+    assert [r.split("|")[1].strip() for r in rows] == list(speed.DEFAULT_ENVS)
+    ratios = [float(r.split("|")[4]) for r in rows]
+    assert min(ratios) == pytest.approx(result, abs=5e-3)
+
+
+def test_speed_refuses_a_bad_budget() -> None:
+    with pytest.raises(SystemExit):
+        _load("speed").parse_args(["--steps", "0"])
+
+
+def test_memory_prints_both_buffers_and_buffer_gb_last(capsys) -> None:
+    result = _load("memory").main(["--size", "3000", "--in-process"])
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert re.fullmatch(r"buffer_gb=\d+\.\d{3}", lines[-1])
+    assert float(lines[-1].split("=")[1]) == pytest.approx(result, abs=5e-4)
+    table = {line.split("|")[1].strip(): line for line in lines if line.startswith("| ")}
+    assert {"SB3 ReplayBuffer", "CompactReplayBuffer"} <= set(table)
+    sb3_gb = float(table["SB3 ReplayBuffer"].split("|")[4])
+    # 3000 transitions: SB3 holds ≥ 2·348·8 bytes each (16.7 MB), ours 1.46 kB each (4.4 MB)
+    assert sb3_gb > result
