@@ -245,7 +245,8 @@ class ContinuingSAC(InterventionsMixin, SAC):
             device=device,
             _init_setup_model=False,
         )
-        if not isinstance(self.action_space, spaces.Box):
+        # (no env yet when SB3's `load` builds the model: the saved spaces come later)
+        if env is not None and not isinstance(self.action_space, spaces.Box):
             raise TypeError(
                 f"ContinuingSAC needs a Box action space, got {type(self.action_space).__name__}"
             )

@@ -177,3 +177,15 @@ def test_learning_smoke_on_continuing_reacher() -> None:
     assert model.num_timesteps == 400
     assert np.isfinite(model.logger.name_to_value.get("train/critic_loss", 0.0))
     assert model.step_metrics.time_resets == 400 // 50
+
+
+def test_load_without_an_env_predicts(tmp_path) -> None:
+    model = ContinuingSAC("MlpPolicy", CountingEnv(), learning_starts=10, **TINY)
+    model.learn(20)
+    model.save(tmp_path / "m.zip")
+    loaded = ContinuingSAC.load(tmp_path / "m.zip")
+    obs = np.array([1.0, 0.0], dtype=np.float32)
+    np.testing.assert_allclose(
+        loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
+    )
+    assert loaded.r_bar == model.r_bar
