@@ -185,10 +185,11 @@ class CompactReplayBuffer(ReplayBuffer):
         for env in range(self.n_envs):
             if has_prev:
                 # the previous transition's next observation is now stored as obs[pos]
-                slot = self._aside_slot[prev, env]
-                if slot >= 0 and np.array_equal(self._aside_obs[slot], obs[env]):
+                slot = int(self._aside_slot[prev, env])
+                if slot >= 0 and (self._aside_obs[slot] == obs[env]).all():
                     self._release(prev, env)
-            self._release(pos, env)  # the transition overwritten here
+            if self.full:
+                self._release(pos, env)  # the transition overwritten here
         self.observations[pos] = obs
         self.actions[pos] = np.asarray(action).reshape((self.n_envs, self.action_dim))
         self.rewards[pos] = np.asarray(reward).reshape(self.n_envs)
