@@ -240,6 +240,9 @@ def test_sigkill_loses_at_most_one_interval(tmp_path: Path) -> None:
         lost = reached - resumed.num_timesteps
         assert resumed.num_timesteps % INTERVAL == 0
         assert 0 <= lost <= INTERVAL, (ckpt.name, reached, resumed.num_timesteps)
+        print(
+            f"\nSIGKILL {ckpt.name}: reached step {reached}, resumed from {resumed.num_timesteps}"
+        )
         # the run goes on from there; the next checkpoint replaces the partial folder
         resumed.learn(
             INTERVAL, reset_num_timesteps=False, callback=CheckpointCallback(ckpt, INTERVAL)
