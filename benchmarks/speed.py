@@ -7,8 +7,10 @@ For each task both algorithms get the same settings (MlpPolicy 256×256, batch 2
 per environment step, ``learning_starts`` small, same seed); after a warm-up the two are timed
 in turns, A B A B, ``--repeats`` times for ``--steps`` steps each, so that drifts of a shared
 machine hit both alike. ContinuingSAC runs with its defaults (``fast_update=True``, the compact
-replay buffer). Prints a table (median steps/s of each, their ratio, threads, torch version,
-CPU) and, last, ``speedup_min=<the smaller ratio over the tasks>``.
+replay buffer). Prints a table (median wall-clock steps/s of each, their ratio, the ratio of
+each turn, the ratio of process CPU time, which other processes on a shared machine do not
+inflate; threads, torch version, CPU) and, last, ``speedup_min=<the smaller wall-clock ratio
+over the tasks>``.
 """
 
 from __future__ import annotations
@@ -61,15 +63,16 @@ def hyperparameters(args: argparse.Namespace) -> dict[str, Any]:
     )
 
 
-def time_learn(model: BaseAlgorithm, steps: int) -> float:
-    """Seconds of ``model.learn(steps)`` continuing where the last call stopped."""
+def time_learn(model: BaseAlgorithm, steps: int) -> tuple[float, float]:
+    """Wall-clock and process-CPU seconds of ``model.learn(steps)``, continuing where the last
+    call stopped."""
     if model.device.type == "cuda":
         th.cuda.synchronize()
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     model.learn(steps, reset_num_timesteps=False)
     if model.device.type == "cuda":
         th.cuda.synchronize()
-    return time.perf_counter() - start
+    return time.perf_counter() - start, time.process_time() - start_cpu
 
 
 def bench_env(env_id: str, args: argparse.Namespace) -> dict[str, Any]:
@@ -82,16 +85,21 @@ def bench_env(env_id: str, args: argparse.Namespace) -> dict[str, Any]:
     for model in models.values():  # warm-up: collection, the first updates, allocations
         model.learn(args.learning_starts + args.warmup)
     rates: dict[str, list[float]] = {name: [] for name in models}
+    cpu_rates: dict[str, list[float]] = {name: [] for name in models}
     for _ in range(args.repeats):
         for name, model in models.items():
-            rates[name].append(args.steps / time_learn(model, args.steps))
+            wall, cpu = time_learn(model, args.steps)
+            rates[name].append(args.steps / wall)
+            cpu_rates[name].append(args.steps / cpu)
     sac, cont = (float(np.median(rates[n])) for n in ("SAC", "ContinuingSAC"))
+    sac_cpu, cont_cpu = (float(np.median(cpu_rates[n])) for n in ("SAC", "ContinuingSAC"))
     pair_ratios = [c / s for s, c in zip(rates["SAC"], rates["ContinuingSAC"], strict=True)]
     return dict(
         env=env_id,
         sac=sac,
         continuing=cont,
         ratio=cont / sac,
+        cpu_ratio=cont_cpu / sac_cpu,
         pair_ratios=pair_ratios,
         rates=rates,
     )
@@ -127,13 +135,16 @@ def main(argv: list[str] | None = None) -> float:
         f"({device}) | cores {os.cpu_count()} | {args.repeats}x{args.steps} timed steps, "
         f"A B alternated after {args.learning_starts}+{args.warmup} warm-up steps"
     )
-    print(f"| {'task':28s} | SAC steps/s | ContinuingSAC steps/s | ratio | ratio per turn |")
-    print(f"| {'-' * 28} | ---: | ---: | ---: | --- |")
+    print(
+        f"| {'task':28s} | SAC steps/s | ContinuingSAC steps/s | ratio | ratio per turn "
+        "| ratio of CPU time |"
+    )
+    print(f"| {'-' * 28} | ---: | ---: | ---: | --- | ---: |")
     for r in results:
         turns = ", ".join(f"{x:.2f}" for x in r["pair_ratios"])
         print(
             f"| {r['env']:28s} | {r['sac']:.1f} | {r['continuing']:.1f} | {r['ratio']:.2f} "
-            f"| {turns} |"
+            f"| {turns} | {r['cpu_ratio']:.2f} |"
         )
     speedup_min = min(r["ratio"] for r in results)
     print(f"speedup_min={speedup_min:.3f}")
