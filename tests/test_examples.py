@@ -44,7 +44,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[str, Path]
     folders = {}
     commands = {
         "train": ["train_noreset.py", "--steps", str(STEPS), "--log-dir", "runs"],
-        "compare": ["compare_reset_noreset.py", "--steps", str(STEPS), "--out", "fig.png"],
+        "compare": ["compare_reset_noreset.py", "--steps", str(STEPS), "--out", "figs"],
         "tune": ["tune_lambda.py", "--steps", str(STEPS), "--trials", "2",
                  "--storage", "sqlite:///lambda.db"],
         "resume1": ["resume_long_run.py", "--steps", str(STEPS), "--dir", "long",
@@ -80,8 +80,11 @@ def test_compare_trains_both_versions_and_plots(runs: dict[str, tuple[str, Path]
     out, folder = runs["compare"]
     assert "ContinuingReacher-reset: online average reward" in out
     assert "ContinuingReacher-noreset: online average reward" in out
-    figure = folder / "fig.png"
+    figure = folder / "figs" / "compare_reset_noreset_ContinuingReacher.png"
+    assert f"figure: {Path('figs') / figure.name}" in out
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for env in ("ContinuingReacher-reset", "ContinuingReacher-noreset"):  # one folder per setting
+        assert (folder / "runs" / "compare" / env / "seed_0_1" / "progress.csv").is_file()
 
 
 def test_tune_lambda_runs_its_trials_in_the_storage(runs: dict[str, tuple[str, Path]]) -> None:
