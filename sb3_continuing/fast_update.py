@@ -21,14 +21,17 @@ update from one state on one batch and compares every parameter):
   two ``torch._foreach_*`` calls, with the same arithmetic as SB3's
   :func:`~stable_baselines3.common.utils.polyak_update` (bit-identical results).
 
-What was tried and is not used (numbers in ``benchmarks.md``): running the twin critics as one
-batched network (``torch.baddbmm`` on stacked weights), one actor forward on ``[s; s′]``, and
-``torch.compile``; none was faster here.
+What was tried and is not used (measured in process CPU time, numbers in ``benchmarks.md``):
+the twin critics as one batched network (``torch.baddbmm`` on stacked weights: a few percent
+slower than two networks, forward and backward), one actor forward on ``[s; s′]`` (slower: the
+backward then runs over 512 rows), and ``torch.compile`` of the Q-networks (slower, plus a
+compile of seconds to minutes).
 
-All three are transparent to the hooks of ``train()``: an intervention that overrides
+All are transparent to the hooks of ``train()``: an intervention that overrides
 ``_actor_loss`` still gets the actor gradient it asks for (only gradients of the critics'
-weights are skipped, and those never reach an optimizer step), and one that overrides
-``_update_targets`` replaces the Polyak update altogether.
+weights are skipped, and those never reach an optimizer step; :func:`min_q` is used only by
+the default ``_actor_loss``), and one that overrides ``_update_targets`` replaces the Polyak
+update altogether.
 """
 
 from __future__ import annotations
