@@ -52,6 +52,7 @@ nav:
       - Tasks and resets: tasks.md
       - Experiments and tuning: experiments.md
       - Sweeps on many machines: sweeps.md
+      - Checkpoints and resume: long_runs.md
       - Speed and memory: speed.md
   - API reference:
       - sb3_continuing: api/sb3_continuing.md
