@@ -21,6 +21,10 @@ Storage
 
 ``--n-jobs K`` starts K worker *processes* on this machine (not threads: one torch thread each).
 
+``--settings PATTERN [PATTERN ...]`` runs only the settings whose names match one of the
+shell-style patterns (``fnmatch``), e.g. ``--settings 'reacher_*'``; the default study name
+then ends in ``-only-{patterns}`` so it does not clash with the full grid's study.
+
 Many machines
 -------------
 Start one PostgreSQL server that every machine can reach, then run the *same* command on each
@@ -49,6 +53,7 @@ afterwards (each trial's ``run_dir`` and ``hostname`` are stored as trial user a
 
 from __future__ import annotations
 
+import fnmatch
 import multiprocessing
 import os
 import re
@@ -166,6 +171,34 @@ class SweepSpec:
     grace_period: int | None = DEFAULT_GRACE_S
     max_retry: int = DEFAULT_MAX_RETRY
     poll_s: float = 1.0
+    settings: tuple[str, ...] = ()
+
+
+def select_settings(exp: Experiment, patterns: Sequence[str]) -> Experiment:
+    """Keep only the settings whose names match one of ``patterns`` (all if empty).
+
+    :param exp: the experiment.
+    :param patterns: shell-style patterns of setting names (``fnmatch``).
+    :raises ValueError: for a pattern that matches no setting (naming the accepted names).
+    """
+    if not patterns:
+        return exp
+    names = [s.name for s in exp.settings]
+    for pattern in patterns:
+        if not fnmatch.filter(names, pattern):
+            raise ValueError(
+                f"--settings {pattern!r} matches no setting of {exp.path}; "
+                f"accepted: {', '.join(names)}"
+            )
+    exp.settings = [
+        s for s in exp.settings if any(fnmatch.fnmatchcase(s.name, p) for p in patterns)
+    ]
+    return exp
+
+
+def load_sweep_experiment(spec: SweepSpec) -> Experiment:
+    """The experiment of a sweep at its budget, with only its selected settings."""
+    return select_settings(load_experiment(spec.experiment, spec.budget), spec.settings)
 
 
 def search_space(exp: Experiment) -> dict[str, list[Any]]:
@@ -279,7 +312,7 @@ def work(spec: SweepSpec) -> GridStatus:
     """
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
-    exp = load_experiment(spec.experiment, spec.budget)
+    exp = load_sweep_experiment(spec)
     storage = make_storage(spec.storage, spec.heartbeat_interval, spec.grace_period, spec.max_retry)
     study = optuna.load_study(study_name=spec.study_name, storage=storage, sampler=_sampler(exp))
     objective = _objective(spec, exp)
@@ -314,7 +347,7 @@ def run_sweep(spec: SweepSpec, n_jobs: int = 1) -> GridStatus:
     """
     if n_jobs <= 0:
         raise ValueError(f"--n-jobs must be positive, got {n_jobs}")
-    exp = load_experiment(spec.experiment, spec.budget)
+    exp = load_sweep_experiment(spec)
     study = create_sweep_study(spec, exp)
     if n_jobs == 1:
         work(spec)
@@ -350,6 +383,13 @@ def build_parser() -> ArgumentParser:
     )
     p.add_argument("--n-jobs", dest="n_jobs", type=int, default=1, help="worker processes")
     p.add_argument(
+        "--settings",
+        nargs="+",
+        default=None,
+        metavar="PATTERN",
+        help="run only the settings whose names match these shell-style patterns",
+    )
+    p.add_argument(
         "--log-dir",
         "-f",
         "--log-folder",
@@ -367,8 +407,10 @@ def build_parser() -> ArgumentParser:
 
 
 def spec_from_args(args: Any) -> SweepSpec:
-    exp = load_experiment(args.conf_file, args.budget)
-    study_name = args.study_name or f"{exp.name}-{args.budget}"
+    patterns = tuple(args.settings or ())
+    exp = select_settings(load_experiment(args.conf_file, args.budget), patterns)
+    only = f"-only-{'+'.join(patterns)}" if patterns else ""
+    study_name = args.study_name or f"{exp.name}-{args.budget}{only}"
     log_dir = args.log_dir or str(Path("runs") / "sweeps" / study_name)
     storage = args.storage or f"sqlite:///{Path(log_dir).resolve() / 'sweep.db'}"
     if args.heartbeat_interval <= 0 or args.grace_period <= args.heartbeat_interval:
@@ -385,6 +427,7 @@ def spec_from_args(args: Any) -> SweepSpec:
         grace_period=args.grace_period,
         max_retry=args.max_retry,
         poll_s=min(1.0, args.heartbeat_interval),
+        settings=patterns,
     )
 
 
@@ -394,7 +437,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     def body() -> int:
         args = build_parser().parse_args(argv)
         spec = spec_from_args(args)
-        exp = load_experiment(spec.experiment, spec.budget)
+        exp = load_sweep_experiment(spec)
         print(
             f"sweep {spec.study_name}: {len(exp.settings)} settings x {len(exp.seeds)} seeds = "
             f"{len(exp.grid())} runs of {exp.n_timesteps} steps, {args.n_jobs} worker process(es)"
