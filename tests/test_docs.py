@@ -348,6 +348,10 @@ def test_docstring_rewrite_fences_doctests_and_converts_roles_and_tables() -> No
         ".. code-block:: bash\n"
         "\n"
         "    make demo\n"
+        "\n"
+        "Usage::\n"
+        "\n"
+        "    python -m wrappers.list\n"
     )
     assert to_markdown(text).splitlines() == [
         "See `Name` and `pkg.f`.",
@@ -365,6 +369,10 @@ def test_docstring_rewrite_fences_doctests_and_converts_roles_and_tables() -> No
         "```bash",
         "make demo",
         "```",
+        "",
+        "Usage:",
+        "",
+        "    python -m wrappers.list",
     ]
 
 

@@ -10,6 +10,7 @@ roles come out as raw text. Each object's docstring is rewritten before renderin
   becomes a fenced ``pycon`` block;
 - ``.. code-block:: LANG`` (or ``.. code:: LANG``) with its indented body becomes a fenced block;
 - an RST simple table (``=== ===`` rules) becomes a Markdown table;
+- a paragraph ending in ``::`` (RST's literal-block marker) ends in ``:``;
 - a role such as ``:class:`~pkg.mod.Name``` becomes the code span ``Name`` (``pkg.mod.Name``
   without the ``~``).
 
@@ -141,6 +142,10 @@ def to_markdown(text: str) -> str:
                     out.append("")
                 out += md
                 continue
+        if stripped.endswith("::") and not stripped.startswith(".."):
+            # RST's "text::" introduces the indented literal block below: Markdown shows the
+            # indented block as code already, so keep "text:" (a lone "::" disappears).
+            line = line.rstrip()[:-1] if stripped != "::" else ""
         out.append(_ROLE.sub(_role, line))
         i += 1
     return "\n".join(out)
