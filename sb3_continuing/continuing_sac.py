@@ -37,7 +37,9 @@ from gymnasium import spaces
 from stable_baselines3 import SAC
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import is_wrapped
 from stable_baselines3.common.logger import HParam, make_output_format
+from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import (
@@ -47,6 +49,7 @@ from stable_baselines3.common.type_aliases import (
     Schedule,
 )
 from stable_baselines3.common.utils import FloatSchedule, polyak_update, update_learning_rate
+from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.sac.policies import SACPolicy
 
 from sb3_continuing.average_reward import AverageReward
@@ -59,6 +62,7 @@ from sb3_continuing.fast_update import (
     set_fused_adam,
 )
 from sb3_continuing.interventions import InterventionsMixin
+from sb3_continuing.monitor import ContinuingMonitor
 from sb3_continuing.nan_guard import check_finite
 from sb3_continuing.policies import (
     ContinuingCnnPolicy,
@@ -289,6 +293,14 @@ class ContinuingSAC(InterventionsMixin, SAC):
         """The values of the last logged window (``continuing/*`` keys and ``"step"``)."""
         return self.step_metrics.last_window
 
+    @staticmethod
+    def _wrap_env(env: GymEnv, verbose: int = 0, monitor_wrapper: bool = True) -> VecEnv:
+        """SB3's wrapping, with a :class:`~sb3_continuing.monitor.ContinuingMonitor` (constant
+        memory between resets) where SB3 would add its ``Monitor``."""
+        if not isinstance(env, VecEnv) and monitor_wrapper and not is_wrapped(env, Monitor):
+            env = ContinuingMonitor(env)
+        return SAC._wrap_env(env, verbose, monitor_wrapper)
+
     def _setup_model(self) -> None:
         if (
             self.replay_buffer_class is None
@@ -416,8 +428,17 @@ class ContinuingSAC(InterventionsMixin, SAC):
             self._last_log_step = 0
         folder = self.logger.get_dir()
         if not custom_logger and self.tensorboard_log is not None and folder is not None:
-            # SB3 writes TensorBoard only: add the CSV results file beside it.
-            self.logger.output_formats.append(make_output_format("csv", folder))
+            # SB3 writes TensorBoard only: add the CSV results file beside it. A continued
+            # `learn` (reset_num_timesteps=False) goes on in the same folder: append to it.
+            csv_path = os.path.join(folder, "progress.csv")
+            if not reset_num_timesteps and os.path.isfile(csv_path):
+                from sb3_continuing.resume import open_logger  # resume imports this module
+
+                self.logger.output_formats += open_logger(
+                    folder, ["csv"], resume_step=self.num_timesteps
+                ).output_formats
+            else:
+                self.logger.output_formats.append(make_output_format("csv", folder))
             self._record_hyperparameters(folder)
         return total_timesteps, callback
 

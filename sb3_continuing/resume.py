@@ -60,6 +60,7 @@ from sb3_continuing.checkpoint import (
     restore_state,
     verify_checkpoint,
 )
+from sb3_continuing.monitor import ContinuingMonitor
 
 __all__ = [
     "load_checkpoint",
@@ -106,7 +107,9 @@ def _sub_env_from(entry: dict[str, Any]) -> gym.Env:
 
         env: gym.Env = cloudpickle.loads(entry["pickled_env"])
         return env
-    return Monitor(gym.make(entry["spec"]))
+    layers = entry.get("env_state", {}).get("layers", [{}])
+    monitor_class = ContinuingMonitor if layers[0].get("class") == "ContinuingMonitor" else Monitor
+    return monitor_class(gym.make(entry["spec"]))
 
 
 def load_checkpoint(

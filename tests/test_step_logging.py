@@ -149,3 +149,45 @@ def test_callback_gives_plain_sac_the_same_logging(tmp_path: Path) -> None:
     assert callback.last_window["step"] == 100.0
     assert "continuing/state_variance" in callback.last_window
     assert np.isfinite(callback.online_average_reward)
+
+
+def test_a_continued_learn_appends_to_progress_csv(tmp_path: Path) -> None:
+    model = ContinuingSAC(
+        "MlpPolicy",
+        CountingEnv(),
+        learning_starts=10**6,
+        log_interval_steps=10,
+        tensorboard_log=str(tmp_path),
+        policy_kwargs=dict(net_arch=[8]),
+        batch_size=4,
+    )
+    model.learn(30)
+    model.learn(20, reset_num_timesteps=False)
+    progress = pd.read_csv(Path(model.logger.get_dir()) / "progress.csv")
+    assert progress["time/total_timesteps"].tolist() == [10, 20, 30, 40, 50]
+
+
+def test_the_monitor_keeps_constant_memory_without_resets() -> None:
+    from sb3_continuing.monitor import ContinuingMonitor, RewardSum
+
+    model = ContinuingSAC(
+        "MlpPolicy",
+        CountingEnv(reward=0.5),
+        learning_starts=10**6,
+        policy_kwargs=dict(net_arch=[8]),
+    )
+    model.learn(200)
+    monitor = model.env.envs[0]
+    assert isinstance(monitor, ContinuingMonitor)
+    assert isinstance(monitor.rewards, RewardSum)
+    assert (sum(monitor.rewards), len(monitor.rewards)) == (100.0, 200)
+
+
+def test_the_monitor_reports_the_same_episodes_as_sb3s() -> None:
+    env = gym.wrappers.TimeLimit(CountingEnv(reward=0.25, terminate_every=7), max_episode_steps=5)
+    model = ContinuingSAC(
+        "MlpPolicy", env, learning_starts=10**6, policy_kwargs=dict(net_arch=[8]), batch_size=4
+    )
+    model.learn(23)
+    assert [e["r"] for e in model.ep_info_buffer] == [1.25] * 4
+    assert [e["l"] for e in model.ep_info_buffer] == [5] * 4
