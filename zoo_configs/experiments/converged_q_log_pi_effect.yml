@@ -17,7 +17,7 @@ budget:
       buffer_size: 1000
       log_interval_steps: 100
       policy_kwargs: {net_arch: [32, 32]}
-  short: {n_timesteps: 50000, seeds: 3}
+  short: {n_timesteps: 50000, seeds: 2}  # 50,000 steps as in the paper; 2 seeds fit 2 CPU cores
   paper: {}
 plot: {kind: curves, metric: continuing/avg_reward}
 settings:
