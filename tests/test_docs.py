@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import doctest
 import importlib
+import importlib.util
 import os
 import re
 import runpy
@@ -223,6 +224,16 @@ def _make_targets() -> set[str]:
     return set(re.findall(r"^([\w-]+):", text, flags=re.MULTILINE))
 
 
+def _require_argparse(source: Path) -> None:
+    """The check runs the command until it has parsed its arguments: a command that does not
+    parse them with argparse would run for real, so it cannot be checked (or documented)."""
+    text = source.read_text(encoding="utf-8")
+    assert re.search(r"ArgumentParser|import main\b", text), (
+        f"{source.name} does not parse its command line with argparse: "
+        "the docs test cannot check its flags without running it"
+    )
+
+
 def check_command(argv: list[str]) -> None:
     """Check one documented command without running it (see the module docstring)."""
     exe, rest = argv[0], argv[1:]
@@ -235,12 +246,19 @@ def check_command(argv: list[str]) -> None:
     if exe in ("python", "python3"):
         if rest[:1] == ["-m"]:
             module, args = rest[1], rest[2:]
+            spec = importlib.util.find_spec(module)
+            assert spec is not None, f"no module {module}"
+            source = Path(str(spec.origin))
+            if source.name == "__init__.py":
+                source = source.with_name("__main__.py")
+            _require_argparse(source)
             _check_argparse(
                 module, args, lambda: runpy.run_module(module, run_name="__main__", alter_sys=True)
             )
             return
         script = ROOT / rest[0]
         assert script.is_file(), f"no script {rest[0]}"
+        _require_argparse(script)
         _check_argparse(rest[0], rest[1:], lambda: runpy.run_path(str(script), run_name="__main__"))
         return
     venv_bin = Path(sys.executable).parent
@@ -255,6 +273,17 @@ def test_check_command_catches_a_bad_flag() -> None:
         check_command(["make", "no-such-target"])
     with pytest.raises(AssertionError, match="not installed"):
         check_command(["surely-not-a-tool-sb3c"])
+    with pytest.raises(AssertionError, match="no module"):
+        check_command(["python", "-m", "sb3_continuing.no_such_module"])
+
+
+def test_check_command_does_not_run_a_script_without_argparse(tmp_path: Path) -> None:
+    script = tmp_path / "side_effect.py"
+    marker = tmp_path / "ran"
+    script.write_text(f"import pathlib\npathlib.Path({str(marker)!r}).write_text('x')\n")
+    with pytest.raises(AssertionError, match="does not parse its command line"):
+        check_command(["python", str(script)])
+    assert not marker.exists()
 
 
 @pytest.mark.parametrize(

@@ -9,6 +9,8 @@ A page asks for a generated part with an HTML comment on a line of its own:
 - ``<!-- generated: wrappers-list -->``: the output of ``python -m wrappers.list``;
 - ``<!-- generated: task-modules -->``: a mkdocstrings section per module of ``wrappers/tasks``
   (the module docstring is each task family's documentation);
+- ``<!-- generated: include FILE -->``: a Markdown file of the repository, such as
+  ``benchmarks.md``, with its headings one level down (measured tables live in one place);
 - ``<!-- generated: api PACKAGE [FIRST ...] -->``: a mkdocstrings section per module of
   ``PACKAGE`` (the ``FIRST`` ones in that order, then the others sorted), so that a module that
   lands is in the API reference without an edit here.
@@ -93,6 +95,26 @@ def _directive(path: str, heading_level: int, **options: Any) -> str:
     return f"::: {path}\n    options:\n      heading_level: {heading_level}{opts}\n"
 
 
+def _include(name: str) -> str:
+    """A Markdown file of the repository (e.g. ``benchmarks.md``) inside a page: its title
+    dropped, its headings one level down, links that leave the docs turned into plain text."""
+    path = ROOT / name
+    if not path.is_file():
+        return f"`{name}` is not in this checkout."
+    lines = path.read_text(encoding="utf-8").splitlines()
+    if lines and lines[0].startswith("# "):
+        lines = lines[1:]
+    out, fence = [], False
+    for line in lines:
+        if line.lstrip().startswith("```"):
+            fence = not fence
+        elif not fence:
+            line = re.sub(r"^(#{1,5}) ", r"#\1 ", line)
+            line = re.sub(r"\[([^\]]+)\]\((?!https?://)[^)]*\)", r"\1", line)
+        out.append(line)
+    return "\n".join(out)
+
+
 def _task_modules() -> str:
     return "\n".join(_directive(f"wrappers.tasks.{m}", 3) for m in modules("wrappers.tasks"))
 
@@ -120,6 +142,8 @@ def on_page_markdown(markdown: str, **kwargs: Any) -> str:
             return _task_modules()
         if what == "api":
             return _api(args)
+        if what == "include":
+            return _include(args[0])
         raise ValueError(f"unknown generated part {what!r} in the docs")
 
     return _MARKER.sub(render, markdown)
