@@ -1,8 +1,9 @@
 """Every code example of the documentation runs, and the docs tooling does what it says.
 
-- Each ``python`` block of ``docs/**/*.md`` runs, the blocks of a page in order in one
-  namespace (like a notebook), in a temporary folder, with ``learn()`` cut to ``LEARN_CAP``
-  steps: a page shows the real call (``model.learn(1_000_000)``), the test runs it small.
+- Each ``python`` block of ``docs/**/*.md`` and ``README.md`` runs, the blocks of a page in
+  order in one namespace (like a notebook), in a temporary folder, with ``learn()`` cut to
+  ``LEARN_CAP`` steps: a page shows the real call (``model.learn(1_000_000)``), the test runs
+  it small.
 - Each command of a ``bash`` block is checked without running it: ``python -m MODULE ...`` and
   ``python examples/X.py ...`` are parsed by the command's own ``argparse`` parser (so a renamed
   flag fails here), ``make TARGET`` must be a Makefile target, other tools must be installed.
@@ -37,6 +38,9 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 LEARN_CAP = 120  # steps of every learn() call of a docs example
 PAGES = sorted(p for p in DOCS.rglob("*.md"))
+README = ROOT / "README.md"
+# Pages whose code blocks are run or checked: the docs and README (which shows the same API).
+EXAMPLE_PAGES = [*PAGES, README] if README.is_file() else PAGES
 _FENCE = re.compile(r"^(?P<indent> *)```(?P<lang>[\w-]*)\s*$")
 _MARKER = re.compile(r"^<!-- docs-test: (?P<kind>[\w-]+): (?P<reason>.*?) -->\s*$")
 
@@ -89,7 +93,7 @@ def parse_blocks(page: Path) -> list[Block]:
 
 
 def _page_id(page: Path) -> str:
-    return str(page.relative_to(DOCS))
+    return str(page.relative_to(DOCS if page.is_relative_to(DOCS) else ROOT))
 
 
 # ------------------------------------------------------------------------ the parser itself
@@ -108,7 +112,7 @@ def test_parse_blocks_reads_fences_and_markers(tmp_path: Path) -> None:
 
 
 def test_every_marker_is_known_and_gives_a_reason() -> None:
-    for page in PAGES:
+    for page in EXAMPLE_PAGES:
         text = page.read_text(encoding="utf-8")
         for line in text.splitlines():
             if "docs-test" in line:
@@ -149,7 +153,9 @@ def capped_learn(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 @pytest.mark.parametrize(
-    "page", [p for p in PAGES if any(b.lang == "python" for b in parse_blocks(p))], ids=_page_id
+    "page",
+    [p for p in EXAMPLE_PAGES if any(b.lang == "python" for b in parse_blocks(p))],
+    ids=_page_id,
 )
 @pytest.mark.usefixtures("capped_learn")
 def test_python_blocks_run(
@@ -287,7 +293,9 @@ def test_check_command_does_not_run_a_script_without_argparse(tmp_path: Path) ->
 
 
 @pytest.mark.parametrize(
-    "page", [p for p in PAGES if any(b.lang == "bash" for b in parse_blocks(p))], ids=_page_id
+    "page",
+    [p for p in EXAMPLE_PAGES if any(b.lang == "bash" for b in parse_blocks(p))],
+    ids=_page_id,
 )
 @pytest.mark.filterwarnings(
     "ignore:.*found in sys.modules:RuntimeWarning"
