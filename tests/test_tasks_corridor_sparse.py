@@ -322,7 +322,7 @@ def test_format_table_aligns_columns() -> None:
 
 
 def test_cli_prints_every_name_and_rejects_unknown_flags(capsys: pytest.CaptureFixture) -> None:
-    assert main(["--filter", "Reacher"]) == 0
+    assert main(["--filter", "ContinuingReacher"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert len(out) == 3
     assert out[1].split()[:5] == ["ContinuingReacher-noreset", "Reacher-v5", "none", "0", "(10,)"]
