@@ -134,22 +134,28 @@ def make_storage(
         engine_kwargs = {"connect_args": {"timeout": 60}}
     elif url.startswith("postgresql"):
         engine_kwargs = {"pool_pre_ping": True, "connect_args": {"connect_timeout": 10}}
-    callback = None
-    if heartbeat_interval is not None:
-        callback = optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=max_retry)
-    try:
-        return RDBStorage(
-            url,
-            engine_kwargs=engine_kwargs,
-            heartbeat_interval=heartbeat_interval,
-            grace_period=grace_period,
-            heartbeat_stale_trial_callback=callback,
-        )
-    except ImportError as exc:
-        raise ValueError(f"storage {mask_password(url)}: missing driver ({exc})") from None
-    except Exception as exc:  # sqlalchemy's errors are many lines long: keep the first
-        first = next((ln for ln in str(exc).splitlines() if ln.strip()), type(exc).__name__)
-        raise ValueError(f"cannot reach storage {mask_password(url)}: {first.strip()}") from None
+    # Optuna marks the heartbeat and its retry callback experimental: the warning is noise on
+    # every command line (and would make a one-line error three lines).
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        callback = None
+        if heartbeat_interval is not None:
+            callback = optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=max_retry)
+        try:
+            return RDBStorage(
+                url,
+                engine_kwargs=engine_kwargs,
+                heartbeat_interval=heartbeat_interval,
+                grace_period=grace_period,
+                heartbeat_stale_trial_callback=callback,
+            )
+        except ImportError as exc:
+            raise ValueError(f"storage {mask_password(url)}: missing driver ({exc})") from None
+        except Exception as exc:  # sqlalchemy's errors are many lines long: keep the first
+            first = next((ln for ln in str(exc).splitlines() if ln.strip()), type(exc).__name__)
+            raise ValueError(
+                f"cannot reach storage {mask_password(url)}: {first.strip()}"
+            ) from None
 
 
 def dashboard_command(url: str) -> str:
