@@ -202,8 +202,10 @@ def test_goal_survives_arm_resets_and_seed_redraws_it() -> None:
     _obs0, info0 = env.reset(seed=5)
     goal = env.unwrapped.goal.copy()
     np.testing.assert_array_equal(info0["goal"], goal)
+    env.action_space.seed(5)
     truncations = [env.step(env.action_space.sample())[3] for _ in range(50)]
     assert truncations == [False] * 49 + [True]  # a time-based reset is due
+    goal = env.unwrapped.goal.copy()  # (a reach during the 50 steps may have moved it)
     for _ in range(3):  # time-based resets and plain resets move the arm only
         obs, _ = env.reset()
         np.testing.assert_array_equal(obs[4:6], goal)
