@@ -17,7 +17,7 @@ budget:
       buffer_size: 1000
       log_interval_steps: 100
       policy_kwargs: {net_arch: [32, 32]}
-  short: {n_timesteps: 10000, seeds: 2}  # the first 1% of the paper's run: what 2 CPU cores fit
+  short: {n_timesteps: 6000, seeds: 2}  # 0.6% of the paper's run: what 2 shared CPU cores fit in the time
   paper: {}
 plot: {kind: curves, metric: continuing/avg_reward}
 settings:
