@@ -20,7 +20,7 @@ budget:
       policy_kwargs: {net_arch: [32, 32]}
   # short: the fixed μ̃/σ̃ alone choose every action, so learning is switched off
   # (learning_starts beyond the run): the same reward stream in distribution, ~20x faster.
-  short: {n_timesteps: 20000, seeds: 3, hyperparams: {learning_starts: 1000000000}}
+  short: {n_timesteps: 12000, seeds: 3, hyperparams: {learning_starts: 1000000000}}
   paper: {}
 plot: {kind: sensitivity, x: fixed_mu, group_by: fixed_sigma, metric: continuing/avg_reward}
 settings:
