@@ -321,3 +321,27 @@ def set_env_state(env: gym.Env, state: dict[str, Any]) -> None:
                     "set_task_state()"
                 )
             setter(copy.deepcopy(entry["task"]))
+
+
+class GoalTaskState:
+    """The task-state protocol of a goal task that keeps ``goal`` (array), ``reaches`` (count)
+    and ``_draw_goal_on_reset`` (whether the next reset draws a goal): ContinuingReacher and
+    ContinuingFetchReach share it."""
+
+    goal: np.ndarray
+    reaches: int
+    _draw_goal_on_reset: bool
+
+    def get_task_state(self) -> dict[str, Any]:
+        """The goal, the reach counter and the pending-goal flag."""
+        return {
+            "goal": self.goal.copy(),
+            "reaches": self.reaches,
+            "draw_goal_on_reset": self._draw_goal_on_reset,
+        }
+
+    def set_task_state(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`get_task_state` returned (the simulator state is set apart)."""
+        self.goal = np.array(state["goal"], dtype=np.float64)
+        self.reaches = int(state["reaches"])
+        self._draw_goal_on_reset = bool(state["draw_goal_on_reset"])

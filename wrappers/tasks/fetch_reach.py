@@ -88,11 +88,12 @@ import numpy as np
 from gymnasium_robotics.envs.fetch.reach import MujocoFetchReachEnv
 
 from wrappers.registry import TaskSpec, register_task
+from wrappers.state import GoalTaskState
 
 __all__ = ["ContinuingFetchReach"]
 
 
-class ContinuingFetchReach(MujocoFetchReachEnv):
+class ContinuingFetchReach(GoalTaskState, MujocoFetchReachEnv):
     """FetchReach-v4 with a persistent goal, a sparse reach reward and a box for the gripper.
 
     :param distance_threshold: the goal is reached when the gripper is closer than this (m).
@@ -211,19 +212,6 @@ class ContinuingFetchReach(MujocoFetchReachEnv):
         return obs, info
 
     # ------------------------------------------------------------------ checkpoints
-    def get_task_state(self) -> dict[str, Any]:
-        """The goal, the reach counter and the pending-goal flag (see :mod:`wrappers.state`)."""
-        return {
-            "goal": self.goal.copy(),
-            "reaches": self.reaches,
-            "draw_goal_on_reset": self._draw_goal_on_reset,
-        }
-
-    def set_task_state(self, state: dict[str, Any]) -> None:
-        """Restore what :meth:`get_task_state` returned (the simulator state is set apart)."""
-        self.goal = np.array(state["goal"], dtype=np.float64)
-        self.reaches = int(state["reaches"])
-        self._draw_goal_on_reset = bool(state["draw_goal_on_reset"])
 
 
 def _make(**kwargs: Any) -> ContinuingFetchReach:

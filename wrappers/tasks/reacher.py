@@ -91,11 +91,12 @@ import numpy as np
 from gymnasium.envs.mujoco.reacher_v5 import ReacherEnv
 
 from wrappers.registry import TaskSpec, asset_path, register_task
+from wrappers.state import GoalTaskState
 
 __all__ = ["ContinuingReacher"]
 
 
-class ContinuingReacher(ReacherEnv):
+class ContinuingReacher(GoalTaskState, ReacherEnv):
     """Reacher-v5 with a persistent goal, a sparse reach reward and a limited base joint.
 
     :param reach_reward: reward of a successful reach.
@@ -225,19 +226,6 @@ class ContinuingReacher(ReacherEnv):
         return {"goal": self.goal.copy()}
 
     # ------------------------------------------------------------------ checkpoints
-    def get_task_state(self) -> dict[str, Any]:
-        """The goal, the reach counter and the pending-goal flag (see :mod:`wrappers.state`)."""
-        return {
-            "goal": self.goal.copy(),
-            "reaches": self.reaches,
-            "draw_goal_on_reset": self._draw_goal_on_reset,
-        }
-
-    def set_task_state(self, state: dict[str, Any]) -> None:
-        """Restore what :meth:`get_task_state` returned (the simulator state is set apart)."""
-        self.goal = np.array(state["goal"], dtype=np.float64)
-        self.reaches = int(state["reaches"])
-        self._draw_goal_on_reset = bool(state["draw_goal_on_reset"])
 
 
 def _make(**kwargs: Any) -> ContinuingReacher:
