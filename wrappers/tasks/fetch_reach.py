@@ -211,8 +211,6 @@ class ContinuingFetchReach(GoalTaskState, MujocoFetchReachEnv):
         info["goal"] = self.goal.copy()
         return obs, info
 
-    # ------------------------------------------------------------------ checkpoints
-
 
 def _make(**kwargs: Any) -> ContinuingFetchReach:
     return ContinuingFetchReach(**kwargs)

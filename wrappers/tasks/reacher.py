@@ -225,8 +225,6 @@ class ContinuingReacher(GoalTaskState, ReacherEnv):
     def _get_reset_info(self) -> dict[str, Any]:
         return {"goal": self.goal.copy()}
 
-    # ------------------------------------------------------------------ checkpoints
-
 
 def _make(**kwargs: Any) -> ContinuingReacher:
     return ContinuingReacher(**kwargs)
