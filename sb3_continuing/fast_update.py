@@ -206,16 +206,16 @@ class _MinQ(th.autograd.Function):
         ctx: Any, actions: th.Tensor, features: th.Tensor, nets: list[list[nn.Linear]]
     ) -> th.Tensor:
         x = th.cat([features, actions], dim=1)
-        q_values, masks = [], []
+        q_values, hidden = [], []
         for linears in nets:
-            h, net_masks = x, []
+            h, net_hidden = x, []
             for layer in linears[:-1]:
-                h = th.relu(nn.functional.linear(h, layer.weight, layer.bias))
-                net_masks.append(h > 0)
+                h = nn.functional.linear(h, layer.weight, layer.bias).relu_()
+                net_hidden.append(h)
             q_values.append(nn.functional.linear(h, linears[-1].weight, linears[-1].bias))
-            masks.append(net_masks)
+            hidden.append(net_hidden)
         min_q, argmin = th.min(th.cat(q_values, dim=1), dim=1, keepdim=True)
-        ctx.nets, ctx.masks, ctx.argmin = nets, masks, argmin.squeeze(1)
+        ctx.nets, ctx.hidden, ctx.argmin = nets, hidden, argmin.squeeze(1)
         ctx.n_features = features.shape[1]
         return min_q
 
@@ -229,7 +229,8 @@ class _MinQ(th.autograd.Function):
                 continue
             delta = grad_out[rows] @ linears[-1].weight  # ∂q/∂h of the last hidden layer
             for k in range(len(linears) - 2, -1, -1):
-                delta = delta * ctx.masks[j][k][rows]  # ReLU
+                # ReLU: ∂ passes where the activation is positive (ReLU's own backward kernel)
+                delta = th.ops.aten.threshold_backward(delta, ctx.hidden[j][k][rows], 0)
                 weight = linears[k].weight
                 delta = delta @ (weight if k > 0 else weight[:, n_features:])
             grad_actions[rows] = delta
