@@ -219,6 +219,7 @@ class ContinuingSAC(InterventionsMixin, SAC):
         self.step_metrics = StepMetrics()
         self._last_log_step = 0
         self._step_dump = False
+        self._hyperparameters_folder: str | None = None  # the run folder while `learn` runs
         self._train_stats: dict[str, list[float]] = defaultdict(list)
         super().__init__(
             policy,
@@ -453,14 +454,17 @@ class ContinuingSAC(InterventionsMixin, SAC):
     ) -> SelfContinuingSAC:
         """Train for ``total_timesteps`` steps; ``log_interval`` is ignored (logging follows
         ``log_interval_steps``)."""
-        return super().learn(
-            total_timesteps=total_timesteps,
-            callback=callback,
-            log_interval=log_interval,
-            tb_log_name=tb_log_name,
-            reset_num_timesteps=reset_num_timesteps,
-            progress_bar=progress_bar,
-        )
+        try:
+            return super().learn(
+                total_timesteps=total_timesteps,
+                callback=callback,
+                log_interval=log_interval,
+                tb_log_name=tb_log_name,
+                reset_num_timesteps=reset_num_timesteps,
+                progress_bar=progress_bar,
+            )
+        finally:
+            self._hyperparameters_folder = None
 
     def hyperparameters(self) -> dict[str, Any]:
         """Every constructor setting of this run as JSON-friendly values."""
@@ -476,6 +480,10 @@ class ContinuingSAC(InterventionsMixin, SAC):
         return params
 
     def _record_hyperparameters(self, folder: str) -> None:
+        """Write ``hyperparameters.json`` into the run folder and queue TensorBoard's HPARAMS;
+        again whenever an intervention is switched on during ``learn`` (e.g. by a callback at
+        training start), so that the record shows it."""
+        self._hyperparameters_folder = folder
         params = self.hyperparameters()
         with open(os.path.join(folder, "hyperparameters.json"), "w") as f:
             json.dump(params, f, indent=2, sort_keys=True)
@@ -489,6 +497,14 @@ class ContinuingSAC(InterventionsMixin, SAC):
             HParam(hparams, {"continuing/avg_reward": 0.0}),
             exclude=("stdout", "log", "json", "csv"),
         )
+
+    def _excluded_save_params(self) -> list[str]:
+        # a loaded model is not inside its `learn` any more
+        return [*super()._excluded_save_params(), "_hyperparameters_folder"]
+
+    def _on_intervention_enabled(self) -> None:
+        if self._hyperparameters_folder is not None:
+            self._record_hyperparameters(self._hyperparameters_folder)
 
     def _log_train(self, key: str, value: float | th.Tensor) -> None:
         """Collect a per-gradient-step value; the mean is recorded at the end of ``train``.

@@ -119,6 +119,10 @@ class InterventionsMixin:
 
         def _log_train(self, key: str, value: float | th.Tensor) -> None: ...
 
+    def _on_intervention_enabled(self) -> None:
+        """Called by each ``enable_*`` method after the switch is on (the model re-records its
+        hyper-parameters there)."""
+
     # ------------------------------------------------------------------ configuration
     def _configure_interventions(
         self,
@@ -207,6 +211,7 @@ class InterventionsMixin:
         self.alpha_toggle = True
         self.alpha_tilde, self.alpha_toggle_period = float(alpha_tilde), int(period)
         self._sync_q_scale()
+        self._on_intervention_enabled()
         return self.alpha_toggle_state
 
     def _sync_q_scale(self) -> None:
@@ -232,6 +237,7 @@ class InterventionsMixin:
                 self.rnd_kwargs = dict(rnd_kwargs)
             self._build_rnd()
         assert self.rnd is not None
+        self._on_intervention_enabled()
         return self.rnd
 
     def _build_rnd(self) -> None:
@@ -259,6 +265,7 @@ class InterventionsMixin:
         else:
             self.network_reset_state.configure(interval, variant, self.num_timesteps)
         self.network_reset_interval, self.network_reset_variant = int(interval), variant
+        self._on_intervention_enabled()
         return self.network_reset_state
 
     # ------------------------------------------------------------------ collecting experience

@@ -3,6 +3,7 @@ the callbacks combine with SB3's own."""
 
 from __future__ import annotations
 
+import json
 import pickle
 
 import numpy as np
@@ -126,3 +127,42 @@ def test_paper_setting_lookup_errors_and_merges() -> None:
     merged = paper_setting("layer_norm", policy_kwargs=dict(net_arch=[4]))
     assert merged == {"policy_kwargs": {"net_norm": "layer", "net_arch": [4]}}
     assert "policy_kwargs" not in PAPER_SETTINGS["alpha_toggle"]
+
+
+def test_hyperparameters_record_shows_switches_turned_on_by_callbacks(tmp_path) -> None:
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+    from tensorboard.plugins.hparams.plugin_data_pb2 import HParamsPluginData
+
+    model = ContinuingSAC(
+        "MlpPolicy",
+        make_env("ContinuingReacher-noreset"),
+        tensorboard_log=str(tmp_path),
+        policy_kwargs=TINY_POLICY,
+        **{**TINY, "learning_starts": 20, "log_interval_steps": 20},
+    )
+    callbacks = [
+        AlphaToggleCallback(alpha_tilde=0.05, period=10),
+        RNDCallback(coef=0.3, rnd_kwargs=TINY_RND),
+        NetworkResetCallback(300, variant="alpha"),
+    ]
+    model.learn(40, callback=callbacks)
+    (run_dir,) = tmp_path.iterdir()
+    params = json.loads((run_dir / "hyperparameters.json").read_text())
+    assert params["alpha_toggle"] is True
+    assert params["alpha_tilde"] == 0.05
+    assert params["alpha_toggle_period"] == 10
+    assert params["rnd_coef"] == 0.3
+    assert params["network_reset_interval"] == 300
+    assert params["network_reset_variant"] == "alpha"
+    # TensorBoard's HPARAMS carry the same values (one session, written at the first dump)
+    events = EventAccumulator(str(run_dir))
+    events.Reload()
+    contents = events.PluginTagToContent("hparams").values()
+    sessions = [HParamsPluginData.FromString(c).session_start_info for c in contents]
+    (session,) = [s for s in sessions if s.hparams]
+    assert session.hparams["alpha_toggle"].number_value == 1  # bools are written as numbers
+    assert session.hparams["rnd_coef"].number_value == pytest.approx(0.3)
+    # after `learn`, enabling a switch rewrites nothing (the model is not in a run any more)
+    model.enable_alpha_toggle(alpha_tilde=0.07)
+    again = json.loads((run_dir / "hyperparameters.json").read_text())
+    assert again["alpha_tilde"] == 0.05
