@@ -4,7 +4,8 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 STAMP_DEV := $(VENV)/.installed-dev
-# One torch / BLAS thread: on two shared cores more threads are slower, and tests stay stable.
+# One torch / BLAS thread: tests stay stable and share the cores (on a free machine, 2 threads
+# are faster for one training run: benchmarks.md).
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 export MUJOCO_GL ?= egl

@@ -1,6 +1,6 @@
 """Steps per second of ContinuingSAC against SB3's SAC, with the same hyper-parameters.
 
-    python benchmarks/speed.py [--steps 1000] [--repeats 3] [--device cpu|cuda] [--threads 1]
+    python benchmarks/speed.py [--steps 1000] [--repeats 3] [--device cpu|cuda] [--threads N]
         [--envs ContinuingReacher-noreset ContinuingHumanoid-noreset]
 
 For each task both algorithms get the same settings (MlpPolicy 256×256, batch 256, one update
@@ -113,12 +113,17 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--learning-starts", type=int, default=100)
     parser.add_argument("--buffer-size", type=int, default=1_000_000)
     parser.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
-    parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        help="torch intra-op threads (default: torch's own: OMP_NUM_THREADS or all cores)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--envs", nargs="+", default=list(DEFAULT_ENVS))
     args = parser.parse_args(argv)
     for name in ("steps", "repeats", "threads"):
-        if getattr(args, name) <= 0:
+        if getattr(args, name) is not None and getattr(args, name) <= 0:
             parser.error(f"--{name} must be positive, got {getattr(args, name)}")
     if args.device == "cuda" and not th.cuda.is_available():
         parser.error("--device cuda: no CUDA device is available")
@@ -127,7 +132,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> float:
     args = parse_args(argv)
-    th.set_num_threads(args.threads)
+    if args.threads is not None:
+        th.set_num_threads(args.threads)
     results = [bench_env(env_id, args) for env_id in args.envs]
     device = th.cuda.get_device_name() if args.device == "cuda" else cpu_model()
     print(
