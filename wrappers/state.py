@@ -94,8 +94,8 @@ __all__ = ["STATE_VERSION", "get_env_state", "set_env_state", "wrapper_chain"]
 #: Version of the dictionary layout written by :func:`get_env_state`.
 STATE_VERSION = 1
 
-# MuJoCo's integration state (mjSTATE_INTEGRATION), field by field.
-_MJ_INTEGRATION = (
+#: MuJoCo's integration state (mjSTATE_INTEGRATION), field by field (also the DMC tasks' list).
+MJ_INTEGRATION_FIELDS = (
     "qpos",
     "qvel",
     "act",
@@ -117,7 +117,7 @@ _MJ_POINTERS = ("plugin", "plugin_data")
 def _mj_derived_names(data: mujoco.MjData) -> list[str]:
     names = []
     for name in dir(data):
-        if name.startswith("_") or name in _MJ_INTEGRATION or name in _MJ_POINTERS:
+        if name.startswith("_") or name in MJ_INTEGRATION_FIELDS or name in _MJ_POINTERS:
             continue
         if name.startswith(_MJ_VARIABLE_PREFIXES):
             continue
@@ -168,7 +168,7 @@ def _get_sim(base: Any) -> dict[str, Any]:
     return {
         "kind": "mujoco",
         "time": float(data.time),
-        "integration": {n: np.array(getattr(data, n), copy=True) for n in _MJ_INTEGRATION},
+        "integration": {n: np.array(getattr(data, n), copy=True) for n in MJ_INTEGRATION_FIELDS},
         "derived": {n: np.array(getattr(data, n), copy=True) for n in _mj_derived_names(data)},
     }
 

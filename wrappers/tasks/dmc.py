@@ -68,6 +68,7 @@ import numpy as np
 from gymnasium import spaces
 
 from wrappers.registry import TaskSpec, register_task
+from wrappers.state import MJ_INTEGRATION_FIELDS
 
 __all__ = ["DMC_TASKS", "DMCTask", "dmc_name", "make_dmc"]  # and DMCBase, built lazily
 
@@ -125,17 +126,8 @@ _MODEL_FIELDS = (
     "mat_rgba",
     "hfield_data",
 )
-_DATA_FIELDS = (
-    "qpos",
-    "qvel",
-    "act",
-    "qacc_warmstart",
-    "ctrl",
-    "qfrc_applied",
-    "xfrc_applied",
-    "mocap_pos",
-    "mocap_quat",
-)
+# MjData fields: MuJoCo's integration state, as wrappers.state saves it for Gymnasium's tasks.
+_DATA_FIELDS = MJ_INTEGRATION_FIELDS
 
 
 def dmc_name(domain: str, task: str) -> str:
