@@ -61,7 +61,9 @@ def test_memory_prints_both_buffers_and_buffer_gb_last(capsys) -> None:
 def test_two_thread_experiment_prints_three_rows_and_the_same_update(capsys) -> None:
     result = _load("two_thread_update").main(["--updates", "1", "--repeats", "1"])
     lines = capsys.readouterr().out.strip().splitlines()
-    rows = [line.split("|")[1].strip() for line in lines if line.startswith("| ") and "ms" not in line]
+    rows = [
+        line.split("|")[1].strip() for line in lines if line.startswith("| ") and "ms" not in line
+    ]
     assert rows[1:] == list(result)  # the first row is the table's "---" line
     assert list(result) == ["serial, 1 thread", "serial, 2 threads", "two-thread step (1 + 1)"]
     diff = re.fullmatch(r"max_parameter_difference=(\S+)", lines[-1])
