@@ -55,10 +55,12 @@ from stable_baselines3.sac.policies import SACPolicy
 from sb3_continuing.average_reward import AverageReward
 from sb3_continuing.buffers import CompactReplayBuffer
 from sb3_continuing.fast_update import (
+    action_log_prob,
     critic_only_parameters,
     frozen_parameters,
     min_q,
     polyak_update_foreach,
+    q_values,
     set_fused_adam,
 )
 from sb3_continuing.interventions import InterventionsMixin
@@ -99,8 +101,9 @@ class ContinuingSAC(InterventionsMixin, SAC):
         ``learning_rate``; paper: 1e-4, α̃-toggle section: 1e-3).
     :param fast_update: the same update with less waste (:mod:`sb3_continuing.fast_update`):
         fused Adam, the actor loss's gradient through the minimizing critic to the actions
-        only (none into the critics' weights), one-call Polyak update. ``False``: SB3's way,
-        for comparison.
+        only (none into the critics' weights), one-call Polyak update, the actor's sample and
+        the critics' forward passes as plain function calls. ``False``: SB3's way, for
+        comparison.
 
     The default replay buffer for Box observations is
     :class:`~sb3_continuing.buffers.CompactReplayBuffer` (each observation stored once, as
@@ -532,14 +535,16 @@ class ContinuingSAC(InterventionsMixin, SAC):
                 self.actor.reset_noise()
 
             # Action by the current actor for the sampled state
-            actions_pi, log_prob = self.actor.action_log_prob(replay_data.observations)
+            actions_pi, log_prob = self._action_log_prob(replay_data.observations)
             log_prob = log_prob.reshape(-1, 1)
             ent_coef = self._entropy_coef_step(log_prob)
             self._log_train("train/ent_coef", ent_coef)
 
             with th.no_grad():
                 target_q_values = self._critic_target(replay_data, ent_coef)
-            current_q_values = self.critic(replay_data.observations, replay_data.actions)
+            current_q_values = self._q_values(
+                self.critic, replay_data.observations, replay_data.actions
+            )
             critic_loss = self._critic_loss(current_q_values, target_q_values)
             self._log_train("train/critic_loss", critic_loss)
             if self._critic_update_enabled():  # off for the fixed / re-drawn critic diagnostics
@@ -601,12 +606,30 @@ class ContinuingSAC(InterventionsMixin, SAC):
 
     def _next_state_value(self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor) -> th.Tensor:
         """``min_j Q̄_j(s′, a′) − α·log π(a′|s′)`` with ``a′ ~ π(·|s′)``."""
-        next_actions, next_log_prob = self.actor.action_log_prob(replay_data.next_observations)
+        next_actions, next_log_prob = self._action_log_prob(replay_data.next_observations)
         next_q_values = th.cat(
-            self.critic_target(replay_data.next_observations, next_actions), dim=1
+            self._q_values(self.critic_target, replay_data.next_observations, next_actions), dim=1
         )
         next_q_values, _ = th.min(next_q_values, dim=1, keepdim=True)
         return next_q_values - ent_coef * next_log_prob.reshape(-1, 1)
+
+    def _action_log_prob(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """``a ~ π(·|s)`` and ``log π(a|s)`` for the update: SB3's ``actor.action_log_prob``, or
+        with ``fast_update`` the same operations as plain functions
+        (:func:`~sb3_continuing.fast_update.action_log_prob`)."""
+        if self.fast_update:
+            return action_log_prob(self.actor, obs)
+        return self.actor.action_log_prob(obs)
+
+    def _q_values(
+        self, critic: th.nn.Module, obs: th.Tensor, actions: th.Tensor
+    ) -> tuple[th.Tensor, ...]:
+        """Every ``Q_j(s, a)`` of ``critic`` (the critics or their targets): SB3's call, or with
+        ``fast_update`` the same operations as plain functions
+        (:func:`~sb3_continuing.fast_update.q_values`)."""
+        if self.fast_update:
+            return q_values(critic, obs, actions)
+        return critic(obs, actions)
 
     def _critic_target(self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor) -> th.Tensor:
         """Hook: the differential TD target ``y = r − R̄ + γ·(min_j Q̄_j(s′,a′) − α·log π(a′|s′))``

@@ -20,6 +20,13 @@ update from one state on one batch and compares every parameter):
 - :func:`polyak_update_foreach`: the target update ``θ̄ ← (1 − τ)·θ̄ + τ·θ`` for all tensors in
   two ``torch._foreach_*`` calls, with the same arithmetic as SB3's
   :func:`~stable_baselines3.common.utils.polyak_update` (bit-identical results).
+- :func:`action_log_prob` and :func:`q_values`: the actor's ``a ~ π(·|s)``, ``log π(a|s)`` and
+  the critics' ``Q_j(s, a)`` as plain function calls on the modules' weights, for SB3's
+  standard networks (:func:`functional_actor`, :func:`functional_critic`): the same operations
+  and the same random draw as SB3's module calls (bit-identical values and gradients), without
+  the module machinery and the three distribution objects per sample whose argument checks
+  each wait for a tensor-to-Python copy. Other networks (layer norm, pnorm, CNN extractors,
+  gSDE) take SB3's calls.
 
 What was tried and is not used (measured in process CPU time, numbers in ``benchmarks.md``):
 the twin critics as one batched network (``torch.baddbmm`` on stacked weights: a few percent
@@ -36,11 +43,18 @@ update altogether.
 
 from __future__ import annotations
 
+import math
+import weakref
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
 
 import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.distributions import SquashedDiagGaussianDistribution
+from stable_baselines3.common.preprocessing import preprocess_obs
+from stable_baselines3.common.torch_layers import FlattenExtractor
+from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN
 from torch import nn
 
 #: Optimizer classes whose ``fused=True`` implementation computes Adam's update.
@@ -255,5 +269,124 @@ def min_q(critic: nn.Module, obs: th.Tensor, actions: th.Tensor, fast: bool = Tr
         q_values = th.cat(critic(obs, actions), dim=1)
         return th.min(q_values, dim=1, keepdim=True)[0]
     with th.no_grad():
-        features = critic.extract_features(obs, critic.features_extractor)  # type: ignore[operator]
+        if functional_critic(critic) is not None:
+            features = _features(critic, obs)
+        else:
+            features = critic.extract_features(obs, critic.features_extractor)  # type: ignore[operator]
     return _MinQ.apply(actions, features, nets)
+
+
+# ------------------------------------------------------- the forward passes as plain functions
+# SB3's actor and critics are nn.Modules around the same few operations: each call goes through
+# the module machinery, SB3's preprocessing and feature-extractor modules and, for the actor,
+# three distribution objects whose argument checks cost a tensor-to-Python sync each. For the
+# standard networks the same operations run below as plain function calls (same order, same
+# random draw, so the same values and gradients bit for bit: tests/test_fast_update.py).
+_LAYERS: weakref.WeakKeyDictionary[nn.Module, Any] = weakref.WeakKeyDictionary()
+
+
+def _flatten_features(module: nn.Module) -> bool:
+    """Whether ``module`` (an SB3 actor or critic) extracts features by ``preprocess_obs`` and
+    a parameter-free ``FlattenExtractor`` of a ``Box`` observation."""
+    extractor = getattr(module, "features_extractor", None)
+    return type(extractor) is FlattenExtractor and isinstance(
+        getattr(module, "observation_space", None), spaces.Box
+    )
+
+
+def _hidden_linears(module: nn.Module | None) -> list[nn.Linear] | None:
+    """The linear layers of ``Linear, ReLU, …, Linear, ReLU`` (SB3's ``latent_pi``), else
+    ``None``."""
+    if not isinstance(module, nn.Sequential):
+        return None
+    layers = list(module)
+    if len(layers) % 2 or not all(type(m) is nn.Linear for m in layers[0::2]):
+        return None
+    if not all(type(m) is nn.ReLU for m in layers[1::2]):
+        return None
+    return layers[0::2]  # type: ignore[return-value]
+
+
+def functional_actor(actor: nn.Module) -> tuple[list[nn.Linear], nn.Linear, nn.Linear] | None:
+    """``(hidden layers, mu, log_std)`` of an SB3 SAC ``Actor`` that :func:`action_log_prob` can
+    run as plain functions (squashed Gaussian without gSDE, MLP of ``Linear``/``ReLU``, flatten
+    features), else ``None``. Cached per actor."""
+    if actor in _LAYERS:
+        return _LAYERS[actor]
+    layers = None
+    mu, log_std = getattr(actor, "mu", None), getattr(actor, "log_std", None)
+    if (
+        _flatten_features(actor)
+        and not getattr(actor, "use_sde", True)
+        and type(getattr(actor, "action_dist", None)) is SquashedDiagGaussianDistribution
+        and isinstance(mu, nn.Linear)
+        and isinstance(log_std, nn.Linear)
+        and type(mu) is type(log_std) is nn.Linear
+    ):
+        hidden = _hidden_linears(getattr(actor, "latent_pi", None))
+        if hidden is not None:
+            layers = (hidden, mu, log_std)
+    _LAYERS[actor] = layers
+    return layers
+
+
+def functional_critic(critic: nn.Module) -> list[list[nn.Linear]] | None:
+    """The Q-networks' linear layers of an SB3 ``ContinuousCritic`` that :func:`q_values` can
+    run as plain functions, else ``None``. Cached per critic."""
+    if critic in _LAYERS:
+        return _LAYERS[critic]
+    nets = _critic_layers(critic) if _flatten_features(critic) else None
+    _LAYERS[critic] = nets
+    return nets
+
+
+def _features(module: Any, obs: th.Tensor) -> th.Tensor:
+    # SB3's extract_features with a FlattenExtractor: preprocess_obs, then nn.Flatten()
+    features = preprocess_obs(obs, module.observation_space, module.normalize_images)
+    assert isinstance(features, th.Tensor)  # a Box space
+    return features.flatten(1)
+
+
+def action_log_prob(actor: Any, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """``actor.action_log_prob(obs)``: ``a ~ π(·|s)`` and ``log π(a|s)``, with the same
+    operations and the same draw from torch's generator, as plain functions where
+    :func:`functional_actor` allows it (else SB3's call)."""
+    layers = functional_actor(actor)
+    if layers is None:
+        return actor.action_log_prob(obs)
+    hidden, mu, log_std_layer = layers
+    h = _features(actor, obs)
+    for layer in hidden:
+        h = th.relu(nn.functional.linear(h, layer.weight, layer.bias))
+    mean_actions = nn.functional.linear(h, mu.weight, mu.bias)
+    log_std = nn.functional.linear(h, log_std_layer.weight, log_std_layer.bias)
+    log_std = th.clamp(log_std, LOG_STD_MIN, LOG_STD_MAX)
+    # DiagGaussianDistribution.proba_distribution, Normal.rsample, Normal.log_prob
+    action_std = th.ones_like(mean_actions) * log_std.exp()
+    noise = th.empty(mean_actions.shape, dtype=mean_actions.dtype, device=mean_actions.device)
+    gaussian_actions = mean_actions + noise.normal_() * action_std
+    log_prob = (
+        -((gaussian_actions - mean_actions) ** 2) / (2 * action_std**2)
+        - action_std.log()
+        - math.log(math.sqrt(2 * math.pi))
+    ).sum(dim=1)
+    # SquashedDiagGaussianDistribution: tanh and its log-determinant
+    actions = th.tanh(gaussian_actions)
+    log_prob -= th.sum(th.log(1 - actions**2 + actor.action_dist.epsilon), dim=1)
+    return actions, log_prob
+
+
+def q_values(critic: Any, obs: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, ...]:
+    """``critic(obs, actions)``, every ``Q_j(s, a)``, as plain functions where
+    :func:`functional_critic` allows it (else SB3's call)."""
+    nets = functional_critic(critic)
+    if nets is None:
+        return critic(obs, actions)
+    x = th.cat([_features(critic, obs), actions], dim=1)
+    out = []
+    for linears in nets:
+        h = x
+        for layer in linears[:-1]:
+            h = th.relu(nn.functional.linear(h, layer.weight, layer.bias))
+        out.append(nn.functional.linear(h, linears[-1].weight, linears[-1].bias))
+    return tuple(out)

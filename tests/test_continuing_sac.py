@@ -36,15 +36,14 @@ def test_critic_target_matches_hand_computed_value(monkeypatch: pytest.MonkeyPat
     )
     # a′ ~ π(·|s′) with log π(a′|s′) = −1 and −3; target critics give Q̄₁ = (2, 5), Q̄₂ = (3, 4)
     monkeypatch.setattr(
-        model.actor,
-        "action_log_prob",
-        lambda obs: (th.zeros(2, 1), th.tensor([-1.0, -3.0])),
+        model, "_action_log_prob", lambda obs: (th.zeros(2, 1), th.tensor([-1.0, -3.0]))
     )
-    monkeypatch.setattr(
-        model,
-        "critic_target",
-        lambda obs, act: (th.tensor([[2.0], [5.0]]), th.tensor([[3.0], [4.0]])),
-    )
+
+    def target_critics(critic, obs, act):
+        assert critic is model.critic_target
+        return th.tensor([[2.0], [5.0]]), th.tensor([[3.0], [4.0]])
+
+    monkeypatch.setattr(model, "_q_values", target_critics)
     target = model._critic_target(batch, model.ent_coef_tensor)
     # y = r − R̄ + γ·(min Q̄ − α·log π):  1 − 0.25 + 0.5·(2 + 0.1) = 1.8
     #                                    −2 − 0.25 + 0.5·(4 + 0.3) = −0.1

@@ -14,10 +14,14 @@ from stable_baselines3.common.utils import polyak_update
 
 from sb3_continuing import ContinuingSAC
 from sb3_continuing.fast_update import (
+    action_log_prob,
     critic_only_parameters,
     frozen_parameters,
+    functional_actor,
+    functional_critic,
     min_q,
     polyak_update_foreach,
+    q_values,
     set_fused_adam,
     supports_fast_min_q,
 )
@@ -211,3 +215,68 @@ def test_min_q_gradient_goes_through_the_minimizing_critic_to_the_actions() -> N
     out = min_q(layer_norm.critic, obs, actions, fast=True)
     assert out.grad_fn is not None
     assert "Min" in type(out.grad_fn).__name__
+
+
+def _actor_and_obs(**policy_kwargs):
+    model = ContinuingSAC(
+        "MlpPolicy",
+        gym.make("Pendulum-v1"),
+        policy_kwargs=dict(net_arch=[16, 8], **policy_kwargs),
+        seed=2,
+    )
+    return model, th.randn(32, 3, dtype=th.float64)  # float64 like SB3's buffer hands out
+
+
+def test_functional_actor_sample_is_sb3s_bit_for_bit_values_gradients_and_draw() -> None:
+    model, obs = _actor_and_obs()
+    actor = model.actor
+    assert functional_actor(actor) is not None
+    results = []
+    for sample in (actor.action_log_prob, lambda o: action_log_prob(actor, o)):
+        th.manual_seed(5)
+        actor.zero_grad()
+        actions, log_prob = sample(obs)
+        (log_prob.sum() + 3 * actions.sum()).backward()
+        grads = [p.grad.clone() for p in actor.parameters()]
+        results.append((actions, log_prob, grads, th.rand(1)))  # rand: the generator moved alike
+    (a1, lp1, g1, r1), (a2, lp2, g2, r2) = results
+    assert th.equal(a1, a2)
+    assert th.equal(lp1, lp2)
+    assert all(th.equal(x, y) for x, y in zip(g1, g2, strict=True))
+    assert th.equal(r1, r2)
+    assert lp1.shape == (32,)
+
+
+def test_functional_q_values_are_the_critics_bit_for_bit() -> None:
+    model, obs = _actor_and_obs()
+    actions = th.rand(32, 1, requires_grad=True)
+    for critic in (model.critic, model.critic_target):
+        assert functional_critic(critic) is not None
+        expected, got = critic(obs, actions), q_values(critic, obs, actions)
+        assert len(got) == 2
+        assert all(th.equal(e, g) for e, g in zip(expected, got, strict=True))
+        (ge,) = th.autograd.grad(sum(q.sum() for q in expected), actions)
+        (gg,) = th.autograd.grad(sum(q.sum() for q in got), actions)
+        assert th.equal(ge, gg)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [dict(net_norm="layer", norm_actor=True), dict(net_norm="pnorm"), dict(use_sde=True)],
+)
+def test_other_networks_fall_back_to_sb3s_calls(kwargs) -> None:
+    model, obs = _actor_and_obs(**{k: v for k, v in kwargs.items() if k != "use_sde"})
+    if kwargs.get("use_sde"):
+        model = ContinuingSAC("MlpPolicy", gym.make("Pendulum-v1"), use_sde=True, seed=2)
+        assert functional_actor(model.actor) is None
+        return
+    if kwargs.get("norm_actor"):
+        assert functional_actor(model.actor) is None
+    assert functional_critic(model.critic) is None
+    actions = th.rand(32, 1)
+    assert all(
+        th.equal(e, g)
+        for e, g in zip(
+            model.critic(obs, actions), q_values(model.critic, obs, actions), strict=True
+        )
+    )
