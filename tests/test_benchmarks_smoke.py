@@ -69,3 +69,14 @@ def test_two_thread_experiment_prints_three_rows_and_the_same_update(capsys) -> 
     diff = re.fullmatch(r"max_parameter_difference=(\S+)", lines[-1])
     assert diff is not None
     assert float(diff.group(1)) < 1e-5  # the two-thread step is the same update
+
+
+@pytest.mark.slow  # compiles three functions (seconds to a minute)
+def test_compile_experiment_prints_both_rows_and_the_same_update(capsys) -> None:
+    result = _load("compile_update").main(["--updates", "1", "--repeats", "1", "--threads", "1"])
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert list(result) == ["eager", "torch.compile"]
+    assert re.search(r"compile_s=\d+\.\d", lines[0])
+    diff = re.fullmatch(r"max_parameter_difference=(\S+)", lines[-1])
+    assert diff is not None
+    assert float(diff.group(1)) < 1e-4  # the compiled step is the same update up to rounding
