@@ -30,10 +30,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 import torch as th
 import torch.nn.functional as F
-from stable_baselines3.common.logger import configure
+from _common import build, check_tasks, positive_int
 from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN
 
-from sb3_continuing import ContinuingSAC, make_env
+from sb3_continuing import ContinuingSAC
 from sb3_continuing.fast_update import functional_actor, functional_critic
 
 LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
@@ -139,22 +139,6 @@ class Update:
         m._update_targets()
 
 
-def build(env_id: str) -> ContinuingSAC:
-    model = ContinuingSAC(
-        "MlpPolicy",
-        make_env(env_id),
-        learning_starts=10**9,
-        buffer_size=10_000,
-        batch_size=256,
-        policy_kwargs=dict(net_arch=[256, 256]),
-        seed=0,
-    )
-    model.learn(600)  # random actions: something to sample
-    model.set_logger(configure(None, []))
-    model.train(1, 256)  # optimizer state, fused Adam
-    return model
-
-
 def ms_per_update(step: Callable[[], None], updates: int) -> float:
     for _ in range(3):
         step()
@@ -168,14 +152,18 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--env", default="ContinuingReacher-noreset")
     parser.add_argument(
-        "--threads", type=int, default=None, help="torch threads (default: torch's)"
+        "--threads", type=positive_int, default=None, help="torch threads (default: torch's)"
     )
-    parser.add_argument("--updates", type=int, default=60)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--updates", type=positive_int, default=60)
+    parser.add_argument("--repeats", type=positive_int, default=3)
     args = parser.parse_args(argv)
+    check_tasks(parser, [args.env])
     if args.threads is not None:
         th.set_num_threads(args.threads)
-    eager_model, compiled_model = build(args.env), build(args.env)  # same seed, same state
+    eager_model, compiled_model = (
+        build(args.env, warm=True),
+        build(args.env, warm=True),
+    )  # same seed, same state
     batch = eager_model.replay_buffer.sample(256)  # type: ignore[union-attr]
     eager, compiled = Update(eager_model, False), Update(compiled_model, True)
     th.manual_seed(1)

@@ -24,11 +24,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 import torch as th
-from stable_baselines3.common.buffers import ReplayBuffer
-from stable_baselines3.common.logger import configure
+from _common import build, check_tasks, positive_int
 from stable_baselines3.common.utils import polyak_update
 
-from sb3_continuing import ContinuingSAC, make_env
+from sb3_continuing import ContinuingSAC
 from sb3_continuing.fast_update import (
     critic_only_parameters,
     frozen_parameters,
@@ -110,34 +109,17 @@ def one_update(model: ContinuingSAC, fast: bool, times: dict[str, list[float]]) 
     lap("Polyak")
 
 
-def build(env_id: str, fast: bool, device: str, seed: int = 0) -> ContinuingSAC:
-    model = ContinuingSAC(
-        "MlpPolicy",
-        make_env(env_id),
-        learning_starts=10**9,
-        buffer_size=10_000,
-        batch_size=256,
-        policy_kwargs=dict(net_arch=[256, 256]),
-        replay_buffer_class=None if fast else ReplayBuffer,
-        fast_update=fast,
-        device=device,
-        seed=seed,
-    )
-    model.learn(600)  # random actions: something to sample
-    model.set_logger(configure(None, []))
-    return model
-
-
 def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--env", default="ContinuingHumanoid-noreset")
-    parser.add_argument("--updates", type=int, default=100)
-    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--updates", type=positive_int, default=100)
+    parser.add_argument("--threads", type=positive_int, default=1)
     parser.add_argument("--device", default="cpu")
     parser.add_argument(
         "--clock", default="cpu", choices=["cpu", "wall"], help="process CPU time or wall time"
     )
     args = parser.parse_args(argv)
+    check_tasks(parser, [args.env])
     global CLOCK
     CLOCK = args.clock
     th.set_num_threads(args.threads)

@@ -25,6 +25,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 import torch as th
+from _common import check_tasks
 from stable_baselines3 import SAC
 from stable_baselines3.common.base_class import BaseAlgorithm
 
@@ -122,6 +123,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--envs", nargs="+", default=list(DEFAULT_ENVS))
     args = parser.parse_args(argv)
+    check_tasks(parser, args.envs)
     for name in ("steps", "repeats", "threads"):
         if getattr(args, name) is not None and getattr(args, name) <= 0:
             parser.error(f"--{name} must be positive, got {getattr(args, name)}")

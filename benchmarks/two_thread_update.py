@@ -41,11 +41,11 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 import torch as th
 import torch.nn.functional as F
+from _common import build, check_tasks, positive_int
 from stable_baselines3.common.distributions import sum_independent_dims
-from stable_baselines3.common.logger import configure
 from torch.distributions import Normal
 
-from sb3_continuing import ContinuingSAC, make_env
+from sb3_continuing import ContinuingSAC
 from sb3_continuing.fast_update import critic_only_parameters, frozen_parameters
 
 
@@ -160,22 +160,6 @@ def serial_step(model: ContinuingSAC, batch: Any) -> None:
     model._update_targets()
 
 
-def build(env_id: str) -> ContinuingSAC:
-    model = ContinuingSAC(
-        "MlpPolicy",
-        make_env(env_id),
-        learning_starts=10**9,
-        buffer_size=10_000,
-        batch_size=256,
-        policy_kwargs=dict(net_arch=[256, 256]),
-        seed=0,
-    )
-    model.learn(600)  # random actions: something to sample
-    model.set_logger(configure(None, []))
-    model.train(1, 256)  # optimizer state, fused Adam
-    return model
-
-
 def ms_per_update(step: Callable[[], None], updates: int) -> tuple[float, float]:
     """Wall-clock and process-CPU milliseconds per call of ``step``."""
     for _ in range(5):
@@ -189,7 +173,7 @@ def ms_per_update(step: Callable[[], None], updates: int) -> tuple[float, float]
 
 def same_update(env_id: str, worker: Worker) -> float:
     """Largest parameter difference after one serial and one two-thread step from one state."""
-    model, twin = build(env_id), build(env_id)  # same seed: the same state
+    model, twin = build(env_id, warm=True), build(env_id, warm=True)  # same seed: the same state
     batch = model.replay_buffer.sample(256)  # type: ignore[union-attr]
     rng = th.get_rng_state()
     serial_step(model, batch)
@@ -202,10 +186,11 @@ def same_update(env_id: str, worker: Worker) -> float:
 def main(argv: list[str] | None = None) -> dict[str, float]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--env", default="ContinuingReacher-noreset")
-    parser.add_argument("--updates", type=int, default=100)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--updates", type=positive_int, default=100)
+    parser.add_argument("--repeats", type=positive_int, default=3)
     args = parser.parse_args(argv)
-    model = build(args.env)
+    check_tasks(parser, [args.env])
+    model = build(args.env, warm=True)
     batch = model.replay_buffer.sample(256)  # type: ignore[union-attr]
     worker = Worker()
     runs: dict[str, list[tuple[float, float]]] = {"serial, 1 thread": [], "serial, 2 threads": []}

@@ -2,25 +2,10 @@
 
 from __future__ import annotations
 
-import importlib.util
 import re
-import sys
-from pathlib import Path
-from types import ModuleType
 
 import pytest
-
-BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
-
-
-def _load(name: str) -> ModuleType:
-    spec = importlib.util.spec_from_file_location(f"bench_{name}", BENCHMARKS / f"{name}.py")
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+from benchmark_scripts import load_benchmark as _load
 
 
 def test_speed_prints_a_row_per_task_and_speedup_min_last(capsys) -> None:
@@ -80,3 +65,21 @@ def test_compile_experiment_prints_both_rows_and_the_same_update(capsys) -> None
     diff = re.fullmatch(r"max_parameter_difference=(\S+)", lines[-1])
     assert diff is not None
     assert float(diff.group(1)) < 1e-4  # the compiled step is the same update up to rounding
+
+
+@pytest.mark.parametrize(
+    ("script", "argv", "message"),
+    [
+        ("speed", ["--envs", "NoSuchTask-noreset"], "unknown task 'NoSuchTask-noreset'"),
+        ("profile_update", ["--env", "Reacher"], "unknown task 'Reacher'"),
+        ("two_thread_update", ["--updates", "0"], "expected a positive integer, got 0"),
+        ("compile_update", ["--repeats", "x"], "expected a positive integer, got 'x'"),
+    ],
+)
+def test_bad_arguments_stop_with_one_line_and_exit_2(script, argv, message, capsys) -> None:
+    with pytest.raises(SystemExit) as stop:
+        _load(script).main(argv)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert message in err[-1]
+    assert not any("Traceback" in line for line in err)
