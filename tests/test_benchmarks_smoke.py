@@ -83,3 +83,19 @@ def test_bad_arguments_stop_with_one_line_and_exit_2(script, argv, message, caps
     err = capsys.readouterr().err.strip().splitlines()
     assert message in err[-1]
     assert not any("Traceback" in line for line in err)
+
+
+def test_update_costs_prints_each_measurement(capsys) -> None:
+    argv = ["--updates", "1", "--collect-steps", "5", "--matmul-calls", "3", "--threads", "1"]
+    result = _load("update_costs").main(argv)
+    out = capsys.readouterr().out
+    assert "threads=1" in out.splitlines()[0]
+    for key in ("matmul256", "matmul1024", "profile", "adam", "collect"):
+        assert key in result
+    ms, gflops = result["matmul256"]
+    assert gflops == pytest.approx(2 * 256**3 / (ms / 1e3) / 1e9)  # the two columns agree
+    prof = result["profile"]
+    assert prof["ops_per_update"] > 100  # a SAC update is hundreds of operations
+    assert prof["matmul_ms"] > 0
+    assert prof["other_ms"] > 0
+    assert set(result["collect"]) == {"SAC", "ContinuingSAC"}
