@@ -264,12 +264,13 @@ def min_q(critic: nn.Module, obs: th.Tensor, actions: th.Tensor, fast: bool = Tr
     :param actions: ``a ~ π(·|s)``, a tensor that requires a gradient.
     :param fast: take the hand-written path where the critic allows it.
     """
-    nets = _critic_layers(critic) if fast else None
+    functional = functional_critic(critic) if fast else None  # cached per critic
+    nets = functional if functional is not None else (_critic_layers(critic) if fast else None)
     if nets is None:
         q_values = th.cat(critic(obs, actions), dim=1)
         return th.min(q_values, dim=1, keepdim=True)[0]
     with th.no_grad():
-        if functional_critic(critic) is not None:
+        if functional is not None:
             features = _features(critic, obs)
         else:
             features = critic.extract_features(obs, critic.features_extractor)  # type: ignore[operator]
