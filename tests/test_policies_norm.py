@@ -1,4 +1,5 @@
-"""Layer norm and pnorm through policy_kwargs: what they compute, where they sit, SB3 parity."""
+"""The policies: layer norm and pnorm through policy_kwargs (what they compute, where they sit),
+SB3 parity, and the training-mode switch."""
 
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ import pytest
 import torch as th
 from gymnasium import spaces
 from stable_baselines3 import SAC
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.sac.policies import SACPolicy
 from torch import nn
 from toy_envs import CountingEnv
 
@@ -154,3 +157,53 @@ def test_bad_norm_arguments_name_the_culprit(policy_kwargs, error, message) -> N
 def test_normalize_mlp_without_norm_returns_the_same_network() -> None:
     mlp = nn.Sequential(nn.Linear(2, 3), nn.ReLU())
     assert normalize_mlp(mlp, None, has_output_layer=False) is mlp
+
+
+# ----------------------------------------------------------------------------- training mode
+class FrozenNormExtractor(BaseFeaturesExtractor):
+    """A features extractor whose ``train`` keeps its batch norm in evaluation mode."""
+
+    def __init__(self, observation_space: spaces.Box) -> None:
+        super().__init__(observation_space, features_dim=4)
+        self.linear = nn.Linear(int(np.prod(observation_space.shape)), 4)
+        self.norm = nn.BatchNorm1d(4)
+
+    def forward(self, obs: th.Tensor) -> th.Tensor:
+        return self.norm(self.linear(obs.flatten(1)))
+
+    def train(self, mode: bool = True) -> FrozenNormExtractor:
+        super().train(mode)
+        self.norm.eval()  # e.g. statistics from pre-training
+        return self
+
+
+def _modes(model: ContinuingSAC) -> list[tuple[str, bool]]:
+    return [(name, m.training) for name, m in model.policy.named_modules()]
+
+
+@pytest.mark.parametrize(
+    "policy_kwargs",
+    [
+        dict(),
+        dict(net_norm="layer", norm_actor=True),
+        dict(features_extractor_class=FrozenNormExtractor),
+    ],
+    ids=["plain", "layer", "train-override"],
+)
+def test_set_training_mode_leaves_every_module_as_sb3s_does(policy_kwargs) -> None:
+    ours, sb3 = _model(**policy_kwargs), _model(**policy_kwargs)
+    assert _modes(ours) == _modes(sb3)
+    for mode in (False, False, True, True, False, True):
+        ours.policy.set_training_mode(mode)
+        SACPolicy.set_training_mode(sb3.policy, mode)  # SB3's walk through nn.Module.train
+        assert _modes(ours) == _modes(sb3)
+        assert ours.policy.training is mode
+        assert ours.actor.training is mode
+        assert ours.critic_target.training is False  # target networks stay in evaluation mode
+    # a module switched by hand is put back
+    ours.actor.mu.eval()
+    ours.policy.set_training_mode(True)
+    assert ours.actor.mu.training is True
+    if "features_extractor_class" in policy_kwargs:
+        assert ours.actor.features_extractor.norm.training is False  # its own train() ran
+        assert ours.actor.features_extractor.linear.training is True
