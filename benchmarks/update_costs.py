@@ -14,6 +14,9 @@ Prints, for the torch thread count in use:
   matrix products (``aten::mm``, ``aten::addmm``, self time) against everything else;
 - ``adam``: microseconds of the critic optimizer's ``step()`` (fused Adam) against calling its
   kernel ``torch._fused_adam_`` directly on the same tensors;
+- ``mode``: microseconds of one switch between training and evaluation mode (``True`` then
+  ``False``, halved), SB3's ``SACPolicy.set_training_mode`` against ContinuingSACPolicy's on
+  the same policy (three calls per step, two of them switches);
 - ``collect``: milliseconds per environment step of SB3's ``SAC`` and of ContinuingSAC with
   training switched off (acting, ``env.step``, storing, logging).
 """
@@ -31,6 +34,7 @@ import numpy as np
 import torch as th
 from _common import build, check_tasks, positive_int
 from stable_baselines3 import SAC
+from stable_baselines3.sac.policies import SACPolicy
 from torch.profiler import ProfilerActivity, profile
 
 from sb3_continuing import ContinuingSAC, make_env
@@ -117,6 +121,19 @@ def adam(model: ContinuingSAC, calls: int) -> tuple[float, float]:
     return 1e6 * median_seconds(opt.step, calls), 1e6 * median_seconds(kernel, calls)
 
 
+def mode_switch(model: ContinuingSAC, calls: int) -> tuple[float, float]:
+    """Microseconds of one training-mode switch: SB3's ``SACPolicy.set_training_mode``, ours."""
+    out = []
+    for method in (SACPolicy.set_training_mode, type(model.policy).set_training_mode):
+
+        def switch(method=method) -> None:
+            method(model.policy, True)
+            method(model.policy, False)
+
+        out.append(1e6 * median_seconds(switch, calls) / 2)
+    return out[0], out[1]
+
+
 def collect_ms(env_id: str, steps: int) -> dict[str, float]:
     """Milliseconds per step of SAC and ContinuingSAC collecting with training off."""
     out = {}
@@ -166,6 +183,12 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
     step_us, kernel_us = adam(model, args.matmul_calls)
     results["adam"] = (step_us, kernel_us)
     print(f"adam (critic): Optimizer.step {step_us:.0f} us, _fused_adam_ alone {kernel_us:.0f} us")
+    sb3_us, ours_us = mode_switch(model, args.matmul_calls)
+    results["mode"] = (sb3_us, ours_us)
+    print(
+        f"mode switch: SB3's set_training_mode {sb3_us:.0f} us, "
+        f"ContinuingSACPolicy's {ours_us:.0f} us"
+    )
     collect = collect_ms(args.env, args.collect_steps)
     results["collect"] = collect
     print(

@@ -90,7 +90,7 @@ def test_update_costs_prints_each_measurement(capsys) -> None:
     result = _load("update_costs").main(argv)
     out = capsys.readouterr().out
     assert "threads=1" in out.splitlines()[0]
-    for key in ("matmul256", "matmul1024", "profile", "adam", "collect"):
+    for key in ("matmul256", "matmul1024", "profile", "adam", "mode", "collect"):
         assert key in result
     ms, gflops = result["matmul256"]
     assert gflops == pytest.approx(2 * 256**3 / (ms / 1e3) / 1e9)  # the two columns agree
@@ -99,3 +99,5 @@ def test_update_costs_prints_each_measurement(capsys) -> None:
     assert prof["matmul_ms"] > 0
     assert prof["other_ms"] > 0
     assert set(result["collect"]) == {"SAC", "ContinuingSAC"}
+    assert all(us > 0 for us in result["mode"])
+    assert "mode switch: SB3's set_training_mode" in out
