@@ -240,6 +240,15 @@ def _require_argparse(source: Path) -> None:
     )
 
 
+def _run_script(script: Path) -> None:
+    """Run ``script`` as ``python script`` does: its folder first on ``sys.path``."""
+    sys.path.insert(0, str(script.parent))
+    try:
+        runpy.run_path(str(script), run_name="__main__")
+    finally:
+        sys.path.remove(str(script.parent))
+
+
 def check_command(argv: list[str]) -> None:
     """Check one documented command without running it (see the module docstring)."""
     exe, rest = argv[0], argv[1:]
@@ -265,7 +274,7 @@ def check_command(argv: list[str]) -> None:
         script = ROOT / rest[0]
         assert script.is_file(), f"no script {rest[0]}"
         _require_argparse(script)
-        _check_argparse(rest[0], rest[1:], lambda: runpy.run_path(str(script), run_name="__main__"))
+        _check_argparse(rest[0], rest[1:], lambda: _run_script(script))
         return
     venv_bin = Path(sys.executable).parent
     assert (venv_bin / exe).exists() or shutil.which(exe), f"{exe} is not installed"
