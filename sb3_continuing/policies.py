@@ -193,10 +193,16 @@ class ContinuingSACPolicy(SACPolicy):
         The same modules end in the same mode as with SB3's ``actor.train(mode)`` and
         ``critic.train(mode)``, but only the flags that change are written. SB3 switches
         three times per step (twice when collecting, once in ``train``); its
-        ``nn.Module.train`` walk costs about 0.15 ms each for 256×256 networks on one core,
-        ≈ 2 % of a step. A module that overrides ``train`` gets its own ``train(mode)`` call
-        for its whole subtree (it may keep parts frozen).
+        ``nn.Module.train`` walk takes 0.15–0.17 ms each for 256×256 networks, against 0.03 ms
+        here (``benchmarks/update_costs.py``), ≈ 2 % of a step. A module that overrides
+        ``train`` gets its own ``train(mode)`` call for its whole subtree (it may keep parts
+        frozen).
+
+        :param mode: ``True`` for training mode, ``False`` for evaluation mode.
+        :raises ValueError: if ``mode`` is not a bool (as ``nn.Module.train``).
         """
+        if not isinstance(mode, bool):
+            raise ValueError(f"training mode is expected to be boolean, got {mode!r}")
         _set_mode(self.actor, mode)
         _set_mode(self.critic, mode)
         self.training = mode

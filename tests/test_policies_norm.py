@@ -207,3 +207,10 @@ def test_set_training_mode_leaves_every_module_as_sb3s_does(policy_kwargs) -> No
     if "features_extractor_class" in policy_kwargs:
         assert ours.actor.features_extractor.norm.training is False  # its own train() ran
         assert ours.actor.features_extractor.linear.training is True
+
+
+def test_set_training_mode_refuses_a_non_bool() -> None:
+    model = _model()
+    with pytest.raises(ValueError, match=r"^training mode is expected to be boolean, got 1$"):
+        model.policy.set_training_mode(1)  # type: ignore[arg-type]
+    assert model.policy.training is True  # nothing changed
