@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 
+import torch as th
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.logger import configure
 
@@ -32,6 +33,38 @@ def check_tasks(parser: argparse.ArgumentParser, names: list[str]) -> None:
     for name in names:
         if name not in valid:
             parser.error(f"unknown task {name!r}; `python -m wrappers.list` prints the valid names")
+
+
+def task_parser(
+    doc: str,
+    env: str = "ContinuingReacher-noreset",
+    threads: bool = True,
+    threads_default: int | None = None,
+) -> argparse.ArgumentParser:
+    """The parser of a script that times one task: ``--env`` and (with ``threads``) ``--threads``.
+
+    :param doc: the script's ``__doc__`` (its first line is the description).
+    :param threads_default: ``None``: torch's own thread count.
+    """
+    parser = argparse.ArgumentParser(description=doc.split("\n")[0])
+    parser.add_argument("--env", default=env)
+    if threads:
+        parser.add_argument(
+            "--threads",
+            type=positive_int,
+            default=threads_default,
+            help="torch threads" + (" (default: torch's)" if threads_default is None else ""),
+        )
+    return parser
+
+
+def parse_task_args(parser: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
+    """Parse, refuse an unknown ``--env`` (exit 2, one line), then set ``--threads`` if given."""
+    args = parser.parse_args(argv)
+    check_tasks(parser, [args.env])
+    if getattr(args, "threads", None) is not None:
+        th.set_num_threads(args.threads)
+    return args
 
 
 def build(

@@ -18,7 +18,6 @@ The result on the development machine is in ``benchmarks.md`` ("What was tried a
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import time
@@ -30,7 +29,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 import torch as th
 import torch.nn.functional as F
-from _common import build, check_tasks, positive_int
+from _common import build, parse_task_args, positive_int, task_parser
 from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN
 
 from sb3_continuing import ContinuingSAC
@@ -149,17 +148,10 @@ def ms_per_update(step: Callable[[], None], updates: int) -> float:
 
 
 def main(argv: list[str] | None = None) -> dict[str, float]:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--env", default="ContinuingReacher-noreset")
-    parser.add_argument(
-        "--threads", type=positive_int, default=None, help="torch threads (default: torch's)"
-    )
+    parser = task_parser(__doc__)
     parser.add_argument("--updates", type=positive_int, default=60)
     parser.add_argument("--repeats", type=positive_int, default=3)
-    args = parser.parse_args(argv)
-    check_tasks(parser, [args.env])
-    if args.threads is not None:
-        th.set_num_threads(args.threads)
+    args = parse_task_args(parser, argv)
     eager_model, compiled_model = (
         build(args.env, warm=True),
         build(args.env, warm=True),

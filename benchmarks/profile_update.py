@@ -14,7 +14,6 @@ do not count; with ``--device cuda`` use ``--clock wall``.
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
 from collections import defaultdict
@@ -24,7 +23,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 import torch as th
-from _common import build, check_tasks, positive_int
+from _common import build, parse_task_args, positive_int, task_parser
 from stable_baselines3.common.utils import polyak_update
 
 from sb3_continuing import ContinuingSAC
@@ -110,19 +109,15 @@ def one_update(model: ContinuingSAC, fast: bool, times: dict[str, list[float]]) 
 
 
 def main(argv: list[str] | None = None) -> dict[str, dict[str, float]]:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--env", default="ContinuingHumanoid-noreset")
+    parser = task_parser(__doc__, env="ContinuingHumanoid-noreset", threads_default=1)
     parser.add_argument("--updates", type=positive_int, default=100)
-    parser.add_argument("--threads", type=positive_int, default=1)
     parser.add_argument("--device", default="cpu")
     parser.add_argument(
         "--clock", default="cpu", choices=["cpu", "wall"], help="process CPU time or wall time"
     )
-    args = parser.parse_args(argv)
-    check_tasks(parser, [args.env])
+    args = parse_task_args(parser, argv)
     global CLOCK
     CLOCK = args.clock
-    th.set_num_threads(args.threads)
     models = {
         "plain (SB3)": build(args.env, False, args.device),
         "fast": build(args.env, True, args.device),

@@ -28,7 +28,6 @@ torch's own two threads, so it is not part of ContinuingSAC.
 
 from __future__ import annotations
 
-import argparse
 import os
 import queue
 import threading
@@ -41,7 +40,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 import torch as th
 import torch.nn.functional as F
-from _common import build, check_tasks, positive_int
+from _common import build, parse_task_args, positive_int, task_parser
 from stable_baselines3.common.distributions import sum_independent_dims
 from torch.distributions import Normal
 
@@ -184,12 +183,10 @@ def same_update(env_id: str, worker: Worker) -> float:
 
 
 def main(argv: list[str] | None = None) -> dict[str, float]:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--env", default="ContinuingReacher-noreset")
+    parser = task_parser(__doc__, threads=False)  # it sets the threads of each run itself
     parser.add_argument("--updates", type=positive_int, default=100)
     parser.add_argument("--repeats", type=positive_int, default=3)
-    args = parser.parse_args(argv)
-    check_tasks(parser, [args.env])
+    args = parse_task_args(parser, argv)
     model = build(args.env, warm=True)
     batch = model.replay_buffer.sample(256)  # type: ignore[union-attr]
     worker = Worker()

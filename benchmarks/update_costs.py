@@ -23,7 +23,6 @@ Prints, for the torch thread count in use:
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
 from collections.abc import Callable
@@ -32,7 +31,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 import torch as th
-from _common import build, check_tasks, positive_int
+from _common import build, parse_task_args, positive_int, task_parser
 from stable_baselines3 import SAC
 from stable_baselines3.sac.policies import SACPolicy
 from torch.profiler import ProfilerActivity, profile
@@ -156,16 +155,11 @@ def collect_ms(env_id: str, steps: int) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> dict[str, object]:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--env", default="ContinuingReacher-noreset")
-    parser.add_argument("--threads", type=positive_int, default=None, help="default: torch's")
+    parser = task_parser(__doc__)
     parser.add_argument("--updates", type=positive_int, default=20)
     parser.add_argument("--collect-steps", type=positive_int, default=1000)
     parser.add_argument("--matmul-calls", type=positive_int, default=200)
-    args = parser.parse_args(argv)
-    check_tasks(parser, [args.env])
-    if args.threads is not None:
-        th.set_num_threads(args.threads)
+    args = parse_task_args(parser, argv)
     print(f"cpu={cpu_info()} | torch={th.__version__} | threads={th.get_num_threads()}")
     results: dict[str, object] = {}
     for n in (256, 1024):
