@@ -4,8 +4,8 @@ naming the quantity and the step and leaves the last good checkpoint.
 
 Run as a script, this file is the SIGKILL worker: ``python tests/test_faults.py CKPT PROGRESS
 SLOW_AT`` trains ContinuingReacher with a checkpoint every 50 steps and writes its step to
-PROGRESS after every step; the checkpoint at step SLOW_AT (if > 0) pauses in the middle of its
-write and announces it in PROGRESS.writing.
+PROGRESS after every step (by rename, so a kill never leaves it empty); the checkpoint at step
+SLOW_AT (if > 0) pauses in the middle of its write and announces it in PROGRESS.writing.
 """
 
 from __future__ import annotations
@@ -182,8 +182,12 @@ def worker(ckpt: Path, progress: Path, slow_at: int) -> None:
     checkpoint_module._fsync_path = slow_fsync
 
     class Progress(BaseCallback):
+        # written aside and renamed: a SIGKILL between write_text's truncate and its write
+        # would otherwise leave an empty file, read back as step 0
         def _on_step(self) -> bool:
-            progress.write_text(f"{self.num_timesteps}\n")
+            aside = progress.with_name(f"{progress.name}.new")
+            aside.write_text(f"{self.num_timesteps}\n")
+            os.replace(aside, progress)
             return True
 
     model = ContinuingSAC("MlpPolicy", make_env("ContinuingReacher-noreset"), **TINY)
