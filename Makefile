@@ -47,7 +47,7 @@ format: $(STAMP_DEV)
 	$(VENV)/bin/ruff check --fix .
 
 type: $(STAMP_DEV)
-	$(VENV)/bin/mypy sb3_continuing wrappers
+	$(VENV)/bin/mypy sb3_continuing wrappers benchmarks
 
 docs: $(STAMP_DEV)
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir site

@@ -27,6 +27,7 @@ def main(task: str, size: int) -> None:
     model = ContinuingSAC("MlpPolicy", make_env(task), buffer_size=size, learning_starts=100)
     model.learn(200)
     buffer = model.replay_buffer
+    assert buffer is not None
     rng = np.random.default_rng(0)
     for value in vars(buffer).values():
         full_size = isinstance(value, np.ndarray) and value.shape[:1] == (buffer.buffer_size,)

@@ -18,6 +18,7 @@ import resource
 import subprocess
 import sys
 import time
+from typing import Any
 
 KINDS = ("sb3", "compact")
 
@@ -43,7 +44,7 @@ def fill(kind: str, size: int, obs_dim: int, action_dim: int, reset_period: int)
     actions = rng.uniform(-0.4, 0.4, size=(1024, 1, action_dim)).astype(np.float32)
     rewards = rng.normal(size=(1024, 1)).astype(np.float32)
     s_T = rng.normal(size=(1, obs_dim))
-    done, infos = np.zeros(1, dtype=np.float32), [{}]
+    done, infos = np.zeros(1, dtype=np.float32), [dict[str, Any]()]
     baseline = peak_rss_bytes()
     cls = ReplayBuffer if kind == "sb3" else CompactReplayBuffer
     buf = cls(size, obs_space, act_space, device="cpu")

@@ -114,7 +114,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     runs = [load_run(d) for d in args.run_dirs]
     if args.pivot:
-        print(pivot(runs, args.metric, *args.pivot, args.first, args.after, args.digits))
+        rows, cols = args.pivot
+        print(pivot(runs, args.metric, rows, cols, args.first, args.after, args.digits))
     else:
         print(table(runs, args.metric, args.first, args.after, args.digits))
     return 0

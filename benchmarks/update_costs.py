@@ -100,7 +100,7 @@ def adam(model: ContinuingSAC, calls: int) -> tuple[float, float]:
     group = opt.param_groups[0]
     params = [p for p in group["params"] if p.grad is not None]
     state = [opt.state[p] for p in params]
-    lists = (
+    lists: tuple[list[th.Tensor], ...] = (
         params,
         [p.grad for p in params],
         [s["exp_avg"] for s in state],
