@@ -81,6 +81,7 @@ __all__ = [
     "capture_state",
     "latest_checkpoint",
     "list_checkpoints",
+    "release_checkpointers",
     "restore_state",
     "verify_checkpoint",
     "write_checkpoint",
@@ -257,6 +258,14 @@ def _unlock_directory(directory: Path) -> None:
         os.close(fd)
 
 
+def release_checkpointers(callback: Any) -> None:
+    """Call :meth:`CheckpointCallback.release` on every checkpoint callback in ``callback``
+    (one callback, a list or a ``CallbackList``, nested ones included)."""
+    for cb in _flat_callbacks(callback):
+        if isinstance(cb, CheckpointCallback):
+            cb.release()
+
+
 # ------------------------------------------------------------------------------ replay buffer
 def _rows(buffer: Any) -> int:
     size = int(buffer.buffer_size)
@@ -406,6 +415,8 @@ def _sub_env_state(env: Any) -> dict[str, Any]:
 
 
 def _flat_callbacks(callback: Any) -> list[BaseCallback]:
+    if isinstance(callback, list):
+        return [c for child in callback for c in _flat_callbacks(child)]
     if isinstance(callback, CallbackList):
         return [c for child in callback.callbacks for c in _flat_callbacks(child)]
     if isinstance(callback, BaseCallback):
@@ -762,8 +773,27 @@ class CheckpointCallback(BaseCallback):
             signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
         self._previous_handlers = {}
 
+    def release(self) -> None:
+        """Give back the signal handlers and the directory lock (a second call does nothing).
+
+        ``learn`` does so at its end, but SB3 skips ``_on_training_end`` when ``learn`` raises:
+        :meth:`ContinuingSAC.learn <sb3_continuing.ContinuingSAC.learn>` then calls this, as
+        does this callback when it raises itself (a NaN loss, a refused folder). With SB3's
+        ``SAC``, call it in a ``finally`` if ``learn`` may raise and the process goes on;
+        otherwise SIGTERM and SIGINT still go to this callback, which only stops a ``learn``.
+        """
+        self._restore_handlers()
+        _unlock_directory(self.directory)
+
     # -------------------------------------------------------------- hooks
     def _on_training_start(self) -> None:
+        try:
+            self._start()
+        except BaseException:
+            self.release()
+            raise
+
+    def _start(self) -> None:
         self.directory.mkdir(parents=True, exist_ok=True)
         _lock_directory(self.directory)
         for stale in self.directory.glob(".tmp-*"):
@@ -788,6 +818,13 @@ class CheckpointCallback(BaseCallback):
         self._install_handlers()
 
     def _on_rollout_start(self) -> None:
+        try:
+            self._rollout_start()
+        except BaseException:
+            self.release()
+            raise
+
+    def _rollout_start(self) -> None:
         model = self.model
         if self._pending is not None:  # after every callback has set itself up
             self._apply_pending(self._pending)
@@ -822,8 +859,7 @@ class CheckpointCallback(BaseCallback):
                 self._check_logged_losses()
                 self.save()
         finally:
-            self._restore_handlers()
-            _unlock_directory(self.directory)
+            self.release()
 
     # -------------------------------------------------------------- work
     def _apply_pending(self, pending: dict[str, Any]) -> None:

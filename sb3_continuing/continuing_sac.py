@@ -54,6 +54,7 @@ from stable_baselines3.sac.policies import SACPolicy
 
 from sb3_continuing.average_reward import AverageReward
 from sb3_continuing.buffers import CompactReplayBuffer
+from sb3_continuing.checkpoint import release_checkpointers
 from sb3_continuing.fast_update import (
     action_log_prob,
     critic_only_parameters,
@@ -456,7 +457,9 @@ class ContinuingSAC(InterventionsMixin, SAC):
         progress_bar: bool = False,
     ) -> SelfContinuingSAC:
         """Train for ``total_timesteps`` steps; ``log_interval`` is ignored (logging follows
-        ``log_interval_steps``)."""
+        ``log_interval_steps``). Whatever ends it, a raise included, every
+        :class:`~sb3_continuing.checkpoint.CheckpointCallback` in ``callback`` gives back its
+        signal handlers and folder lock."""
         try:
             return super().learn(
                 total_timesteps=total_timesteps,
@@ -468,6 +471,7 @@ class ContinuingSAC(InterventionsMixin, SAC):
             )
         finally:
             self._hyperparameters_folder = None
+            release_checkpointers(callback)
 
     def hyperparameters(self) -> dict[str, Any]:
         """Every constructor setting of this run as JSON-friendly values."""

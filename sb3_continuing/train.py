@@ -300,6 +300,9 @@ def run_experiment(
             last = checkpointer.last_checkpoint
             raise exc.with_checkpoint(str(last) if last else None) from None
         raise
+    finally:  # SB3's SAC skips _on_training_end on a raise (ContinuingSAC.learn does this too)
+        if checkpointer is not None:
+            checkpointer.release()
     if watcher is not None and not watcher.stopped:
         watcher.report_last()  # the window logged on the last step comes after the callbacks
     if save_model:

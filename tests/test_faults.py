@@ -10,6 +10,7 @@ SLOW_AT (if > 0) pauses in the middle of its write and announces it in PROGRESS.
 
 from __future__ import annotations
 
+import fcntl
 import math
 import os
 import signal
@@ -22,6 +23,7 @@ from typing import Any
 import numpy as np
 import pytest
 import torch as th
+from stable_baselines3 import SAC
 from stable_baselines3.common.callbacks import BaseCallback
 from toy_envs import CountingEnv
 
@@ -164,6 +166,74 @@ def test_no_checkpoint_of_a_broken_model(tmp_path: Path) -> None:
         write_checkpoint(model, tmp_path)
     assert list_checkpoints(tmp_path) == []
     assert not list(tmp_path.glob(".tmp-*"))
+
+
+# ----------------------------------------------------------------------------- a raise
+def _raise_at(step: int) -> At:
+    def fail(_: Any) -> None:
+        raise RuntimeError("an environment broke")
+
+    return At(step, fail)
+
+
+def _lock_is_free(directory: Path) -> bool:
+    """Whether a second open file can take the folder's lock now (flock locks belong to the
+    open file, so this tells within one process as between two)."""
+    fd = os.open(directory / ".lock", os.O_RDWR | os.O_CREAT)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return False
+    finally:
+        os.close(fd)
+    return True
+
+
+SAC_TINY = {k: v for k, v in TINY.items() if k != "log_interval_steps"}
+RAISES: dict[str, Any] = {
+    # ContinuingSAC's own update refuses the NaN loss (SB3 then skips _on_training_end)
+    "update": lambda: (
+        ContinuingSAC("MlpPolicy", NaNRewardEnv(70), **TINY),
+        [],
+        NonFiniteTrainingError,
+    ),
+    # SB3's SAC: the checkpoint callback's own loss check raises
+    "sac-callback": lambda: (
+        SAC("MlpPolicy", NaNRewardEnv(70), **SAC_TINY),
+        [],
+        NonFiniteTrainingError,
+    ),
+    # another callback raises
+    "other": lambda: (
+        ContinuingSAC("MlpPolicy", CountingEnv(), **TINY),
+        [_raise_at(60)],
+        RuntimeError,
+    ),
+}
+
+
+@pytest.mark.parametrize("case", RAISES)
+def test_a_raise_in_learn_gives_back_the_handlers_and_the_lock(tmp_path: Path, case: str) -> None:
+    model, others, error = RAISES[case]()
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    with pytest.raises(error):
+        model.learn(1000, callback=[*others, CheckpointCallback(tmp_path, interval_steps=INTERVAL)])
+    assert {s: signal.getsignal(s) for s in before} == before
+    assert _lock_is_free(tmp_path)
+    assert latest_checkpoint(tmp_path).name == "step_000000000050"
+
+
+def test_a_refused_folder_gives_back_the_lock(tmp_path: Path) -> None:
+    """The refusal comes from the callback's training start; with SB3's SAC nothing else
+    would release the lock."""
+    ContinuingSAC("MlpPolicy", CountingEnv(), **TINY).learn(
+        10, callback=CheckpointCallback(tmp_path, interval_steps=5)
+    )
+    with pytest.raises(ValueError, match="holds checkpoints of another run"):
+        SAC("MlpPolicy", CountingEnv(), **SAC_TINY).learn(
+            10, callback=CheckpointCallback(tmp_path, interval_steps=5)
+        )
+    assert _lock_is_free(tmp_path)
 
 
 # ----------------------------------------------------------------------------- SIGKILL
