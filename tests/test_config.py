@@ -194,7 +194,7 @@ def test_policy_kwargs_string_is_parsed_as_literals() -> None:
 @pytest.mark.parametrize(
     "text",
     [
-        "__import__('os').system('touch /tmp/sb3c_pwned')",
+        "__import__('os').system('touch {witness}')",
         "dict(net_arch=[64], activation_fn=__import__('os').system('x'))",
         "dict(net_arch=[2**8])",
         "dict(f=lambda: 0)",
@@ -203,6 +203,8 @@ def test_policy_kwargs_string_is_parsed_as_literals() -> None:
     ],
 )
 def test_code_in_policy_kwargs_is_refused(text: str, tmp_path: Path) -> None:
+    witness = tmp_path / "pwned"  # what the first text would create, were it run
+    text = text.replace("{witness}", str(witness))
     conf = tmp_path / "evil.yml"
     conf.write_text(yaml.safe_dump({"default": {"n_timesteps": 100, "policy_kwargs": text}}))
     with pytest.raises(ConfigError) as info:
@@ -210,7 +212,7 @@ def test_code_in_policy_kwargs_is_refused(text: str, tmp_path: Path) -> None:
     message = str(info.value)
     assert "\n" not in message
     assert str(conf) in message
-    assert not Path("/tmp/sb3c_pwned").exists()
+    assert not witness.exists()
 
 
 def test_python_tags_in_yaml_are_refused(tmp_path: Path) -> None:

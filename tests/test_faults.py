@@ -246,7 +246,7 @@ def worker(ckpt: Path, progress: Path, slow_at: int) -> None:
     def slow_fsync(path: Path) -> None:  # pause in the middle of the checkpoint at slow_at
         if path.name == "state.pkl" and path.parent.name.startswith(f".tmp-step_{slow_at:012d}"):
             Path(f"{progress}.writing").write_text(str(slow_at))
-            time.sleep(60)
+            time.sleep(3600)  # until the kill, however late it comes
         fsync(path)
 
     checkpoint_module._fsync_path = slow_fsync

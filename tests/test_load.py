@@ -36,8 +36,12 @@ def _logged_steps(run_dir: Path) -> list[int]:
     path = run_dir / "progress.csv"
     if not path.is_file():
         return []
-    with path.open(newline="") as f:
-        return [int(float(r["time/total_timesteps"])) for r in csv.DictReader(f)]
+    with path.open(newline="") as f:  # read while SB3 appends, or rewrites it for a new column
+        rows = list(csv.DictReader(f))
+    try:
+        return [int(float(r["time/total_timesteps"])) for r in rows]
+    except (KeyError, TypeError, ValueError):  # caught half-written: read it again next poll
+        return []
 
 
 def _train(log_dir: Path, seed: int) -> subprocess.Popen:
@@ -75,10 +79,11 @@ def test_four_training_processes_at_once_two_killed_and_resumed(tmp_path: Path) 
     killed_at = {}
     while len(killed_at) < 2:
         for i in (0, 1):
-            if i not in killed_at and _logged_steps(runs[i])[-1:] >= [1000]:
+            steps = [] if i in killed_at else _logged_steps(runs[i])
+            if steps[-1:] >= [1000]:
                 procs[i].send_signal(signal.SIGKILL)
                 procs[i].wait()
-                killed_at[i] = _logged_steps(runs[i])[-1]
+                killed_at[i] = (_logged_steps(runs[i]) or steps)[-1]
         assert time.monotonic() < deadline, "workers too slow"
         time.sleep(0.05)
     resumed = [

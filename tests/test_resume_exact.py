@@ -174,10 +174,11 @@ def worker(mode: str, out_dir: Path, ckpt_root: Path) -> None:
             model = resume(ckpt, env=make_env(task), callback=recorder)
             summary = _summary(model, recorder)
         elif mode == "naive" and name == "noreset":
-            # What a user gets from SB3's save/load alone: the env is reset on load.
-            from sb3_continuing.checkpoint import _load, latest_checkpoint, restore_buffer
+            # What a user gets from SB3's save/load alone: the env is reset on load. The
+            # checkpoint at N by name: "second" may be writing the one at 2N meanwhile.
+            from sb3_continuing.checkpoint import _load, restore_buffer
 
-            folder = latest_checkpoint(ckpt)
+            folder = ckpt / f"step_{N:012d}"
             model = ContinuingSAC.load(folder / "model.zip", env=make_env(task), device="cpu")
             restore_buffer(model.replay_buffer, _load(folder / "replay_buffer.pkl"))
             model.learn(N, callback=recorder, reset_num_timesteps=False)

@@ -146,10 +146,10 @@ def test_killed_worker_trial_is_retried(backend: str, tmp_path: Path) -> None:
         cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
     )
     progress = log_dir / "only" / "seed_0" / "progress.csv"
-    deadline = time.time() + 120
+    deadline = time.monotonic() + 120
     while not (progress.exists() and progress.stat().st_size > 0):  # mid-run: a window logged
         assert first.poll() is None, first.stdout.read() if first.stdout else ""
-        assert time.time() < deadline, "the first worker never started its run"
+        assert time.monotonic() < deadline, "the first worker never started its run"
         time.sleep(0.2)
     first.send_signal(signal.SIGKILL)
     out = first.communicate()[0]
