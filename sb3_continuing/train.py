@@ -234,7 +234,9 @@ def run_experiment(
     :param resume: continue the run of this folder (run folder, its ``checkpoints`` or one
         checkpoint) from its newest intact checkpoint, up to ``config.n_timesteps``
         (:func:`sb3_continuing.resume.resume_run`).
-    :raises ValueError: for bad input (unknown task, bad values...).
+    :raises ValueError: for bad input (unknown task, bad values...). Whatever ends the run,
+        a raise from ``learn`` included, its log files and environment are closed and its
+        checkpoint callback gives back the signal handlers and the folder lock.
     """
     if config.n_timesteps <= 0:
         raise ValueError(f"n_timesteps must be positive, got {config.n_timesteps}")
@@ -295,22 +297,22 @@ def run_experiment(
             reset_num_timesteps=resume is None,
             **learn_kwargs,
         )
+        if watcher is not None and not watcher.stopped:
+            watcher.report_last()  # the window logged on the last step comes after the callbacks
+        if save_model:
+            model.save(str(folder / "model.zip"))
     except FloatingPointError as exc:  # NonFiniteTrainingError: name the last good checkpoint
         if checkpointer is not None and hasattr(exc, "with_checkpoint"):
             last = checkpointer.last_checkpoint
             raise exc.with_checkpoint(str(last) if last else None) from None
         raise
-    finally:  # SB3's SAC skips _on_training_end on a raise (ContinuingSAC.learn does this too)
+    finally:  # also after a raise, for a process that goes on (a sweep worker's next trial)
         if checkpointer is not None:
-            checkpointer.release()
-    if watcher is not None and not watcher.stopped:
-        watcher.report_last()  # the window logged on the last step comes after the callbacks
-    if save_model:
-        model.save(str(folder / "model.zip"))
-    model.logger.close()
-    env = model.get_env()
-    if env is not None:
-        env.close()
+            checkpointer.release()  # SB3's SAC skips _on_training_end on a raise
+        model.logger.close()
+        env = model.get_env()
+        if env is not None:
+            env.close()
     result = RunResult(
         run_dir=folder,
         online_average_reward=float(metrics.online_average_reward),

@@ -4,14 +4,18 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_continuing import ContinuingSAC, make_env
 from sb3_continuing.config import load_run_config
@@ -67,6 +71,47 @@ def test_online_average_is_the_mean_of_the_logged_windows(tmp_path: Path) -> Non
     # equal windows: the whole-run mean reward is the mean of the window means
     assert result.online_average_reward == pytest.approx(progress["continuing/avg_reward"].mean())
     assert result.last_window["step"] == 300.0
+
+
+class _BreakAt(BaseCallback):
+    """Keep the model, then raise at ``step`` (an environment or a user's callback failing)."""
+
+    def __init__(self, step: int) -> None:
+        super().__init__()
+        self.step = step
+        self.seen: Any = None
+
+    def _on_step(self) -> bool:
+        self.seen = self.model
+        if self.num_timesteps == self.step:
+            raise RuntimeError("an environment broke")
+        return True
+
+
+@pytest.mark.parametrize("algo", ["continuing_sac", "sac"])
+def test_a_raise_closes_the_run(tmp_path: Path, algo: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A sweep worker goes on to its next trial: the failed one leaves no open log file, no
+    open simulator and no signal handler of its checkpoint callback behind."""
+    closed: list[Any] = []
+    close = DummyVecEnv.close
+    monkeypatch.setattr(DummyVecEnv, "close", lambda self: (closed.append(self), close(self))[1])
+    hyperparams = {"learning_starts": 20, "batch_size": 8, "buffer_size": 200}
+    cfg = load_run_config(
+        "ContinuingReacher-noreset", algo=algo, n_timesteps=500, seed=0, hyperparams=hyperparams
+    )
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    breaker = _BreakAt(120)
+    with pytest.raises(RuntimeError, match="an environment broke"):
+        run_experiment(
+            cfg, run_dir=tmp_path / "run", callbacks=[breaker], checkpoint_interval_steps=50
+        )
+    model = breaker.seen
+    assert [fmt.file.closed for fmt in model.logger.output_formats if hasattr(fmt, "file")] == [
+        True
+    ]
+    assert closed == [model.get_env()]
+    assert {s: signal.getsignal(s) for s in before} == before
+    assert (tmp_path / "run" / "checkpoints" / "step_000000000100").is_dir()
 
 
 def test_episodic_baseline_logs_on_the_step_schedule(tmp_path: Path) -> None:
