@@ -209,12 +209,15 @@ def resume(
         others = [callback]
     else:
         others = list(callback)
-    model.learn(
-        remaining,
-        callback=CallbackList([*others, checkpointer]),
-        reset_num_timesteps=False,
-        **learn_kwargs,
-    )
+    try:
+        model.learn(
+            remaining,
+            callback=CallbackList([*others, checkpointer]),
+            reset_num_timesteps=False,
+            **learn_kwargs,
+        )
+    finally:  # the caller cannot reach this callback; SB3's SAC skips it on a raise
+        checkpointer.release()
     return model
 
 

@@ -35,7 +35,7 @@ from sb3_continuing.checkpoint import (
     write_checkpoint,
 )
 from sb3_continuing.nan_guard import NonFiniteTrainingError
-from sb3_continuing.resume import load_checkpoint
+from sb3_continuing.resume import load_checkpoint, resume
 
 INTERVAL = 50
 TINY = dict(
@@ -233,6 +233,18 @@ def test_a_refused_folder_gives_back_the_lock(tmp_path: Path) -> None:
         SAC("MlpPolicy", CountingEnv(), **SAC_TINY).learn(
             10, callback=CheckpointCallback(tmp_path, interval_steps=5)
         )
+    assert _lock_is_free(tmp_path)
+
+
+def test_a_raise_in_a_resumed_sac_run_gives_back_the_handlers_and_the_lock(tmp_path: Path) -> None:
+    """resume() makes its own checkpoint callback, which the caller cannot release."""
+    SAC("MlpPolicy", CountingEnv(), **SAC_TINY).learn(
+        60, callback=CheckpointCallback(tmp_path, interval_steps=INTERVAL)
+    )
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    with pytest.raises(RuntimeError, match="an environment broke"):
+        resume(tmp_path, env=CountingEnv(), total_timesteps=200, callback=_raise_at(80))
+    assert {s: signal.getsignal(s) for s in before} == before
     assert _lock_is_free(tmp_path)
 
 
