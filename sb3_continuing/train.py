@@ -261,41 +261,25 @@ def run_experiment(
         model = build_model(config, verbose=verbose)
         folder.mkdir(parents=True, exist_ok=True)
         model.set_logger(configure(str(folder), list(log_formats)))
-    write_run_files(config, folder, model)
-
-    all_callbacks: list[BaseCallback] = []
-    metrics: Any = model
-    learn_kwargs: dict[str, Any] = {}
-    if config.algo == "sac":
-        from sb3_continuing.step_metrics import ContinuingMetricsCallback
-
-        interval = int(config.hyperparams.get("log_interval_steps", 1000))
-        metrics = ContinuingMetricsCallback(log_interval_steps=interval)
-        all_callbacks.append(metrics)
-        learn_kwargs["log_interval"] = None  # no episode-end dumps between the step schedule
-    all_callbacks += _config_callbacks(config, folder)
-    if video_every is not None:
-        all_callbacks.append(video_callback(video_every, folder))
-    all_callbacks += list(callbacks)
-    watcher = None
-    if on_window is not None:
-        watcher = _WindowWatcher(lambda: metrics, on_window)
-        all_callbacks.append(watcher)
     checkpointer = None
-    if checkpoint_interval_steps is not None or resume is not None:
-        from sb3_continuing.checkpoint import CheckpointCallback
-
-        checkpointer = CheckpointCallback(folder / "checkpoints", checkpoint_interval_steps or None)
-        all_callbacks.append(checkpointer)  # last: it restores the others' schedules
-
     start = time.time()
-    try:
+    try:  # from here on the model's logger and env are open: closed in finally
+        write_run_files(config, folder, model)
+        parts = _RunCallbacks(config, folder, model, callbacks, video_every, on_window)
+        metrics, watcher = parts.metrics, parts.watcher
+        if checkpoint_interval_steps is not None or resume is not None:
+            from sb3_continuing.checkpoint import CheckpointCallback
+
+            checkpointer = CheckpointCallback(
+                folder / "checkpoints", checkpoint_interval_steps or None
+            )
+            parts.callbacks.append(checkpointer)  # last: it restores the others' schedules
         model.learn(
             config.n_timesteps - (model.num_timesteps if resume is not None else 0),
-            callback=CallbackList(all_callbacks),
+            callback=CallbackList(parts.callbacks),
             progress_bar=progress_bar,
             reset_num_timesteps=resume is None,
-            **learn_kwargs,
+            **parts.learn_kwargs,
         )
         if watcher is not None and not watcher.stopped:
             watcher.report_last()  # the window logged on the last step comes after the callbacks
@@ -328,6 +312,40 @@ def run_experiment(
             f"online average reward {result.online_average_reward:.4f}"
         )
     return result
+
+
+class _RunCallbacks:
+    """The callbacks of one run but its checkpoint callback: the episodic baseline's metrics,
+    the config's callbacks, the video recorder, the caller's, the pruning hook's watcher."""
+
+    def __init__(
+        self,
+        config: RunConfig,
+        folder: Path,
+        model: Any,
+        callbacks: Sequence[BaseCallback],
+        video_every: int | None,
+        on_window: WindowHook | None,
+    ) -> None:
+        self.callbacks: list[BaseCallback] = []
+        self.metrics: Any = model
+        self.learn_kwargs: dict[str, Any] = {}
+        if config.algo == "sac":
+            from sb3_continuing.step_metrics import ContinuingMetricsCallback
+
+            interval = int(config.hyperparams.get("log_interval_steps", 1000))
+            self.metrics = ContinuingMetricsCallback(log_interval_steps=interval)
+            self.callbacks.append(self.metrics)
+            # no episode-end dumps between the step schedule
+            self.learn_kwargs["log_interval"] = None
+        self.callbacks += _config_callbacks(config, folder)
+        if video_every is not None:
+            self.callbacks.append(video_callback(video_every, folder))
+        self.callbacks += list(callbacks)
+        self.watcher: _WindowWatcher | None = None
+        if on_window is not None:
+            self.watcher = _WindowWatcher(lambda: self.metrics, on_window)
+            self.callbacks.append(self.watcher)
 
 
 # --------------------------------------------------------------------------------- the CLI

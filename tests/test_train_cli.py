@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -112,6 +113,19 @@ def test_a_raise_closes_the_run(tmp_path: Path, algo: str, monkeypatch: pytest.M
     assert closed == [model.get_env()]
     assert {s: signal.getsignal(s) for s in before} == before
     assert (tmp_path / "run" / "checkpoints" / "step_000000000100").is_dir()
+
+
+def test_a_refused_config_callback_closes_the_run(tmp_path: Path) -> None:
+    """The refusal comes after the logger opened its outputs; TensorBoard's writer thread
+    would outlive the failed run (its files close when collected, the thread does not)."""
+    threads = set(threading.enumerate())
+    cfg = load_run_config("ContinuingReacher-noreset", n_timesteps=100, seed=0)
+    refused = {"eval_env": "ContinuingReacher-reset", "eval_every_steps": 0}
+    cfg.callback.append(("sb3_continuing.evaluation.DeployedEvalCallback", refused))
+    with pytest.raises(ValueError, match="eval_every_steps must be a positive int, got 0"):
+        run_experiment(cfg, run_dir=tmp_path / "run")
+    assert (tmp_path / "run" / "progress.csv").is_file()
+    assert set(threading.enumerate()) - threads == set()
 
 
 def test_episodic_baseline_logs_on_the_step_schedule(tmp_path: Path) -> None:
