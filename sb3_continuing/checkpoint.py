@@ -635,6 +635,31 @@ def write_checkpoint(
         shutil.rmtree(tmp)
     tmp.mkdir()
     start = time.perf_counter()
+    try:  # a failed write takes its partial folder (a whole replay buffer) with it
+        manifest = _write_files(model, tmp, step, callbacks, extra)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if final.exists():  # e.g. a damaged one that a resume skipped
+        aside = directory / f".replaced-{final.name}-{time.time_ns()}"
+        os.replace(final, aside)
+        shutil.rmtree(aside, ignore_errors=True)
+    os.replace(tmp, final)
+    _fsync_path(directory)
+    for old in list_checkpoints(directory)[:-keep]:
+        shutil.rmtree(old, ignore_errors=True)
+    manifest["seconds"] = time.perf_counter() - start
+    return final
+
+
+def _write_files(
+    model: BaseAlgorithm,
+    tmp: Path,
+    step: int,
+    callbacks: list[BaseCallback] | None,
+    extra: dict[str, Any] | None,
+) -> dict[str, Any]:
+    """Write and ``fsync`` every file of a checkpoint into ``tmp``; return the manifest."""
     model.save(tmp / MODEL_FILE)
     buffer = getattr(model, "replay_buffer", None)
     _dump(tmp / BUFFER_FILE, buffer_state(buffer) if buffer is not None else None)
@@ -659,16 +684,7 @@ def write_checkpoint(
         f.flush()
         os.fsync(f.fileno())
     _fsync_path(tmp)
-    if final.exists():  # e.g. a damaged one that a resume skipped
-        aside = directory / f".replaced-{final.name}-{time.time_ns()}"
-        os.replace(final, aside)
-        shutil.rmtree(aside, ignore_errors=True)
-    os.replace(tmp, final)
-    _fsync_path(directory)
-    for old in list_checkpoints(directory)[:-keep]:
-        shutil.rmtree(old, ignore_errors=True)
-    manifest["seconds"] = time.perf_counter() - start
-    return final
+    return manifest
 
 
 # ------------------------------------------------------------------------------ the callback

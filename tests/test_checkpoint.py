@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.monitor import Monitor
 from toy_envs import CountingEnv
 
@@ -166,6 +167,26 @@ def test_partial_write_is_invisible_and_cleaned(tmp_path: Path, three_checkpoint
     model.learn(10, reset_num_timesteps=False, callback=CheckpointCallback(directory, None))
     assert not partial.exists()
     assert _steps(directory)[-1] == 260
+
+
+class _StateFails(BaseCallback):
+    """A callback whose checkpoint state cannot be taken (after model.zip and the buffer)."""
+
+    def _on_step(self) -> bool:
+        return True
+
+    def get_checkpoint_state(self) -> dict:
+        raise RuntimeError("no state today")
+
+
+def test_a_failed_write_leaves_no_partial_folder(tmp_path: Path) -> None:
+    model = ContinuingSAC("MlpPolicy", CountingEnv(), **TINY)
+    model.learn(30)
+    with pytest.raises(RuntimeError, match="no state today"):
+        write_checkpoint(model, tmp_path, callbacks=[_StateFails()])
+    assert list(tmp_path.iterdir()) == []
+    write_checkpoint(model, tmp_path)  # the next one is written as usual
+    assert _steps(tmp_path) == [30]
 
 
 def test_a_run_folder_with_checkpoints_inside_resolves(
