@@ -231,22 +231,24 @@ class InterventionsMixin:
         """
         _check_rnd_coef(coef)
         rnd_settings(rnd_kwargs)
+        if self.rnd is None:  # built before any setting changes: a refusal leaves the model as is
+            kwargs = dict(rnd_kwargs) if rnd_kwargs is not None else self.rnd_kwargs
+            self.rnd = self._new_rnd(kwargs)
+            self.rnd_kwargs = kwargs
         self.rnd_coef = float(coef)
-        if self.rnd is None:
-            if rnd_kwargs is not None:
-                self.rnd_kwargs = dict(rnd_kwargs)
-            self._build_rnd()
-        assert self.rnd is not None
         self._on_intervention_enabled()
         return self.rnd
 
     def _build_rnd(self) -> None:
+        self.rnd = self._new_rnd(self.rnd_kwargs)
+
+    def _new_rnd(self, rnd_kwargs: dict[str, Any] | None) -> RND:
         if not isinstance(self.observation_space, spaces.Box):
             raise TypeError(
                 f"RND needs a Box observation space, got {type(self.observation_space).__name__}"
             )
         obs_dim = int(np.prod(self.observation_space.shape))
-        self.rnd = RND(obs_dim, **rnd_settings(self.rnd_kwargs)).to(self.device)
+        return RND(obs_dim, **rnd_settings(rnd_kwargs)).to(self.device)
 
     def enable_network_resets(self, interval: int, variant: str = "keep_alpha") -> NetworkReset:
         """Re-initialize actor and critics every ``interval`` steps (appendix, network reset).

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import re
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from gymnasium import spaces
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from toy_envs import CountingEnv
 
@@ -187,3 +189,18 @@ def test_rnd_callback_enables_the_same_module() -> None:
 def test_bad_rnd_arguments_name_the_culprit(kwargs: dict, message: str) -> None:
     with pytest.raises(ValueError, match=re.escape(message)):
         ContinuingSAC("MlpPolicy", CountingEnv(), **{**TINY, **kwargs})
+
+
+def test_a_refused_enable_rnd_leaves_the_model_as_it_was(tmp_path) -> None:
+    """On a Dict observation space RND is refused; the model must not half-enable it, or
+    its save would not load."""
+    box = CountingEnv().observation_space
+    env = gym.wrappers.TransformObservation(
+        CountingEnv(), lambda o: {"x": o}, spaces.Dict({"x": box})
+    )
+    model = ContinuingSAC("MultiInputPolicy", env, **TINY)
+    with pytest.raises(TypeError, match="RND needs a Box observation space, got Dict"):
+        model.enable_rnd(1.0, rnd_kwargs=SMALL_RND)
+    assert (model.rnd, model.rnd_coef, model.rnd_kwargs) == (None, None, None)
+    model.save(tmp_path / "m.zip")
+    assert ContinuingSAC.load(tmp_path / "m.zip", env=env).rnd_coef is None
