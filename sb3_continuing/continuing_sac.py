@@ -426,9 +426,14 @@ class ContinuingSAC(InterventionsMixin, SAC):
         progress_bar: bool = False,
     ) -> tuple[int, BaseCallback]:
         custom_logger = self._custom_logger
+        previous = None if custom_logger else getattr(self, "_logger", None)
         total_timesteps, callback = super()._setup_learn(
             total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar
         )
+        if previous is not None and previous is not self._logger:
+            # SB3 makes a logger per learn and leaves the last one open: in a run driven in
+            # chunks of learn, a TensorBoard writer thread and its files per chunk
+            previous.close()
         if reset_num_timesteps:
             self._last_log_step = 0
         folder = self.logger.get_dir()
@@ -459,7 +464,8 @@ class ContinuingSAC(InterventionsMixin, SAC):
         """Train for ``total_timesteps`` steps; ``log_interval`` is ignored (logging follows
         ``log_interval_steps``). Whatever ends it, a raise included, every
         :class:`~sb3_continuing.checkpoint.CheckpointCallback` in ``callback`` gives back its
-        signal handlers and folder lock."""
+        signal handlers and folder lock. Unlike SB3, the logger of the previous ``learn`` is
+        closed when this one opens its own (one TensorBoard writer open, however many chunks)."""
         try:
             return super().learn(
                 total_timesteps=total_timesteps,

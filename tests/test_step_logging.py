@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import threading
 from pathlib import Path
 
 import gymnasium as gym
@@ -165,6 +166,31 @@ def test_a_continued_learn_appends_to_progress_csv(tmp_path: Path) -> None:
     model.learn(20, reset_num_timesteps=False)
     progress = pd.read_csv(Path(model.logger.get_dir()) / "progress.csv")
     assert progress["time/total_timesteps"].tolist() == [10, 20, 30, 40, 50]
+
+
+def test_learn_in_chunks_keeps_one_tensorboard_writer_open(tmp_path: Path) -> None:
+    """SB3 makes a new logger in every learn; the one it replaces is closed (a run of many
+    chunks held a writer thread, and its files, per chunk)."""
+    threads = set(threading.enumerate())
+    model = ContinuingSAC(
+        "MlpPolicy",
+        CountingEnv(),
+        learning_starts=10**6,
+        log_interval_steps=10,
+        tensorboard_log=str(tmp_path),
+        policy_kwargs=dict(net_arch=[8]),
+        batch_size=4,
+    )
+    for _ in range(4):
+        model.learn(10, reset_num_timesteps=False)
+        assert len(set(threading.enumerate()) - threads) == 1  # this learn's writer
+    model.logger.record("custom/after_learn", 1.0)  # the newest logger still works
+    model.logger.dump(model.num_timesteps)
+    model.logger.close()
+    assert set(threading.enumerate()) - threads == set()
+    progress = pd.read_csv(Path(model.logger.get_dir()) / "progress.csv")
+    assert progress["time/total_timesteps"].tolist()[:4] == [10, 20, 30, 40]
+    assert progress["custom/after_learn"].tolist()[-1] == 1.0
 
 
 def test_the_monitor_keeps_constant_memory_without_resets() -> None:
