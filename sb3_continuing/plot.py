@@ -241,10 +241,15 @@ def iqm_scores(
         setting: np.array([[r.whole_run_average(metric)] for r in group])
         for setting, group in group_runs(runs).items()
     }
-    np.random.seed(seed)  # noqa: NPY002 (rliable's bootstrap draws from the global generator)
-    point, interval = rly.get_interval_estimates(
-        scores, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=reps
-    )
+    # rliable's bootstrap draws from numpy's global generator: seeded here, given back after
+    state = np.random.get_state()  # noqa: NPY002
+    np.random.seed(seed)  # noqa: NPY002
+    try:
+        point, interval = rly.get_interval_estimates(
+            scores, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=reps
+        )
+    finally:
+        np.random.set_state(state)  # noqa: NPY002
     return {
         k: (float(point[k][0]), float(interval[k][0, 0]), float(interval[k][1, 0])) for k in scores
     }

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -89,9 +90,15 @@ def test_runs_sorted_by_whole_run_average(tmp_path: Path) -> None:
 
 def test_iqm_by_hand(tmp_path: Path) -> None:
     runs = [load_run(_fake_run(tmp_path / f"r{v}", [float(v)], "s")) for v in (1, 2, 3, 4)]
+    np.random.seed(123)  # noqa: NPY002
+    expected_next = np.random.random()  # noqa: NPY002
+    np.random.seed(123)  # noqa: NPY002
     iqm, low, high = iqm_scores(runs, "continuing/avg_reward", reps=200)["s"]
     assert iqm == pytest.approx(2.5)  # mean of the middle two of 1, 2, 3, 4
     assert low <= iqm <= high
+    # seeded, and the caller's global generator given back as it was
+    assert iqm_scores(runs, "continuing/avg_reward", reps=200)["s"] == (iqm, low, high)
+    assert np.random.random() == expected_next  # noqa: NPY002
 
 
 def test_sensitivity_and_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
