@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import copy
 import fcntl
+import functools
 import hashlib
 import json
 import math
@@ -60,6 +61,7 @@ import sys
 import time
 import warnings
 import weakref
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -692,6 +694,20 @@ def _write_files(
 PENDING: weakref.WeakKeyDictionary[BaseAlgorithm, dict[str, Any]] = weakref.WeakKeyDictionary()
 
 
+def _release_on_raise(hook: Callable[[CheckpointCallback], None]) -> Any:
+    """A hook of :class:`CheckpointCallback` that gives back what it holds when it raises."""
+
+    @functools.wraps(hook)
+    def wrapped(self: CheckpointCallback) -> None:
+        try:
+            hook(self)
+        except BaseException:
+            self.release()
+            raise
+
+    return wrapped
+
+
 class CheckpointCallback(BaseCallback):
     """Write the whole learning state every ``interval_steps`` steps, at the end of ``learn``,
     and on SIGTERM / SIGINT; unlike SB3's callback of the same name, a resumed run continues
@@ -802,14 +818,8 @@ class CheckpointCallback(BaseCallback):
         _unlock_directory(self.directory)
 
     # -------------------------------------------------------------- hooks
+    @_release_on_raise
     def _on_training_start(self) -> None:
-        try:
-            self._start()
-        except BaseException:
-            self.release()
-            raise
-
-    def _start(self) -> None:
         self.directory.mkdir(parents=True, exist_ok=True)
         _lock_directory(self.directory)
         for stale in self.directory.glob(".tmp-*"):
@@ -833,14 +843,8 @@ class CheckpointCallback(BaseCallback):
         self._signal, self._stop, self.interrupted = None, False, None
         self._install_handlers()
 
+    @_release_on_raise
     def _on_rollout_start(self) -> None:
-        try:
-            self._rollout_start()
-        except BaseException:
-            self.release()
-            raise
-
-    def _rollout_start(self) -> None:
         model = self.model
         if self._pending is not None:  # after every callback has set itself up
             self._apply_pending(self._pending)

@@ -152,8 +152,9 @@ def test_callback_gives_plain_sac_the_same_logging(tmp_path: Path) -> None:
     assert np.isfinite(callback.online_average_reward)
 
 
-def test_a_continued_learn_appends_to_progress_csv(tmp_path: Path) -> None:
-    model = ContinuingSAC(
+def _logging_only_model(tmp_path: Path) -> ContinuingSAC:
+    """Logs to TensorBoard and progress.csv every 10 steps; never trains."""
+    return ContinuingSAC(
         "MlpPolicy",
         CountingEnv(),
         learning_starts=10**6,
@@ -162,6 +163,10 @@ def test_a_continued_learn_appends_to_progress_csv(tmp_path: Path) -> None:
         policy_kwargs=dict(net_arch=[8]),
         batch_size=4,
     )
+
+
+def test_a_continued_learn_appends_to_progress_csv(tmp_path: Path) -> None:
+    model = _logging_only_model(tmp_path)
     model.learn(30)
     model.learn(20, reset_num_timesteps=False)
     progress = pd.read_csv(Path(model.logger.get_dir()) / "progress.csv")
@@ -172,15 +177,7 @@ def test_learn_in_chunks_keeps_one_tensorboard_writer_open(tmp_path: Path) -> No
     """SB3 makes a new logger in every learn; the one it replaces is closed (a run of many
     chunks held a writer thread, and its files, per chunk)."""
     threads = set(threading.enumerate())
-    model = ContinuingSAC(
-        "MlpPolicy",
-        CountingEnv(),
-        learning_starts=10**6,
-        log_interval_steps=10,
-        tensorboard_log=str(tmp_path),
-        policy_kwargs=dict(net_arch=[8]),
-        batch_size=4,
-    )
+    model = _logging_only_model(tmp_path)
     for _ in range(4):
         model.learn(10, reset_num_timesteps=False)
         assert len(set(threading.enumerate()) - threads) == 1  # this learn's writer
