@@ -35,7 +35,12 @@ from sb3_continuing.diagnostics import (
     fixed_behavior_actions,
     reinitialize_critic_,
 )
-from sb3_continuing.network_reset import NetworkReset, check_network_reset_args, reset_networks
+from sb3_continuing.network_reset import (
+    NetworkReset,
+    check_network_reset_args,
+    reset_networks,
+    resettable_layers,
+)
 from sb3_continuing.policy_objective import check_policy_objective, policy_loss
 from sb3_continuing.q_scaling import QScale
 from sb3_continuing.rnd import RND, rnd_settings
@@ -191,8 +196,15 @@ class InterventionsMixin:
 
     def _setup_model(self) -> None:
         super()._setup_model()  # type: ignore[misc]
+        if self.network_reset_state is not None:
+            self._check_resettable()
         if self.rnd_coef is not None:
             self._build_rnd()
+
+    def _check_resettable(self) -> None:
+        """Refuse network resets when they are switched on, not at the first reset."""
+        resettable_layers(self.actor, "actor")
+        resettable_layers(self.critic, "critic")
 
     # ------------------------------------------------------------------ the enable_* doors
     def enable_alpha_toggle(self, alpha_tilde: float = 0.02, period: int = 100) -> AlphaToggle:
@@ -260,6 +272,8 @@ class InterventionsMixin:
         :param variant: ``"keep_alpha"``, ``"alpha"`` (α ~ U[0.01, 1], not auto-tuned) or
             ``"target_entropy"`` (H̄ ~ U[−|A|, 0.675·|A|], auto-tuned).
         """
+        if getattr(self, "actor", None) is not None:
+            self._check_resettable()
         if self.network_reset_state is None:
             self.network_reset_state = NetworkReset(
                 interval, variant, seed=self.seed, start_step=self.num_timesteps

@@ -45,26 +45,37 @@ def check_network_reset_args(interval: Any, variant: Any) -> None:
         )
 
 
-def reinitialize_(module: nn.Module) -> int:
-    """Re-draw every parameter of ``module`` with its layers' own initializers, in place.
+def resettable_layers(module: nn.Module, name: str = "module") -> list[nn.Module]:
+    """The layers of ``module`` that hold parameters, each with its ``reset_parameters``.
+
+    :param name: what to call ``module`` in the error (``"actor"``, ``"critic"``).
+    :raises TypeError: naming the first layer with parameters but no ``reset_parameters``.
+    """
+    layers = []
+    for path, sub in module.named_modules():
+        if not list(sub.parameters(recurse=False)):
+            continue
+        if not callable(getattr(sub, "reset_parameters", None)):
+            where = f"{name}.{path}" if path else name
+            raise TypeError(
+                f"cannot re-initialize {where} ({type(sub).__name__}): it has parameters but "
+                "no reset_parameters(); give it one, or run without network resets"
+            )
+        layers.append(sub)
+    return layers
+
+
+def reinitialize_(module: nn.Module, name: str = "module") -> int:
+    """Re-draw every parameter of ``module`` with its layers' own initializers, in place;
+    nothing changes when a layer cannot be re-initialized.
 
     :return: the number of layers re-initialized.
     :raises TypeError: if a layer with parameters has no ``reset_parameters``.
     """
-    count = 0
-    for sub in module.modules():
-        own = list(sub.parameters(recurse=False))
-        if not own:
-            continue
-        reset = getattr(sub, "reset_parameters", None)
-        if not callable(reset):
-            raise TypeError(
-                f"cannot re-initialize {type(sub).__name__}: it has parameters but no "
-                "reset_parameters()"
-            )
-        reset()
-        count += 1
-    return count
+    layers = resettable_layers(module, name)
+    for layer in layers:
+        layer.reset_parameters()  # type: ignore[operator]
+    return len(layers)
 
 
 def clear_optimizer_(optimizer: th.optim.Optimizer) -> None:
@@ -137,8 +148,9 @@ def reset_networks(model: Any, schedule: NetworkReset) -> dict[str, float]:
     :param schedule: the reset schedule (its generator draws α or H̄).
     :return: what was drawn (``{"alpha": ...}``, ``{"target_entropy": ...}`` or ``{}``).
     """
-    reinitialize_(model.actor)
-    reinitialize_(model.critic)
+    resettable_layers(model.critic, "critic")  # both checked before either changes
+    reinitialize_(model.actor, "actor")
+    reinitialize_(model.critic, "critic")
     model.critic_target.load_state_dict(model.critic.state_dict())
     clear_optimizer_(model.actor.optimizer)
     clear_optimizer_(model.critic.optimizer)

@@ -7,6 +7,8 @@ import re
 import numpy as np
 import pytest
 import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from toy_envs import CountingEnv
 
 from sb3_continuing import ContinuingSAC
@@ -51,6 +53,39 @@ def test_reinitialize_draws_from_the_layers_own_initializer() -> None:
     bound = 1 / np.sqrt(200)  # kaiming-uniform(a=√5) of nn.Linear: U(−1/√fan_in, 1/√fan_in)
     assert float(layer.weight.abs().max()) <= bound
     assert float(layer.weight.std()) == pytest.approx(bound / np.sqrt(3), rel=0.05)
+
+
+class ScaledExtractor(BaseFeaturesExtractor):
+    """A learned scale on the observation: a parameter, but no reset_parameters()."""
+
+    def __init__(self, observation_space: spaces.Box) -> None:
+        super().__init__(observation_space, features_dim=int(observation_space.shape[0]))
+        self.scale = th.nn.Parameter(th.ones(self.features_dim))
+
+    def forward(self, observations: th.Tensor) -> th.Tensor:
+        return observations * self.scale
+
+
+def test_a_layer_without_reset_parameters_changes_nothing() -> None:
+    net = th.nn.Sequential(th.nn.Linear(3, 4), ScaledExtractor(spaces.Box(-1, 1, (4,))))
+    before = _params(net)
+    message = "cannot re-initialize net.1 (ScaledExtractor): it has parameters but no reset"
+    with pytest.raises(TypeError, match=re.escape(message)):
+        reinitialize_(net, "net")
+    assert all(th.equal(a, b) for a, b in zip(before, net.parameters(), strict=True))
+
+
+def test_network_resets_on_such_a_layer_are_refused_when_switched_on() -> None:
+    """At construction and at enable_network_resets, not at the first reset steps later."""
+    scaled = dict(policy_kwargs=dict(net_arch=[16], features_extractor_class=ScaledExtractor))
+    message = r"^cannot re-initialize actor\.features_extractor \(ScaledExtractor\)"
+    with pytest.raises(TypeError, match=message):
+        _model(network_reset_interval=50, **scaled)
+    model = _model(**scaled)
+    with pytest.raises(TypeError, match=message):
+        model.enable_network_resets(50)
+    assert model.network_reset_state is None
+    model.learn(30)  # and it trains on without resets
 
 
 def test_alpha_variant_draws_alpha_and_stops_tuning_it() -> None:
