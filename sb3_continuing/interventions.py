@@ -199,7 +199,7 @@ class InterventionsMixin:
         if self.network_reset_state is not None:
             self._check_resettable()
         if self.rnd_coef is not None:
-            self._build_rnd()
+            self.rnd = self._new_rnd(self.rnd_kwargs)
 
     def _check_resettable(self) -> None:
         """Refuse network resets when they are switched on, not at the first reset."""
@@ -250,9 +250,6 @@ class InterventionsMixin:
         self.rnd_coef = float(coef)
         self._on_intervention_enabled()
         return self.rnd
-
-    def _build_rnd(self) -> None:
-        self.rnd = self._new_rnd(self.rnd_kwargs)
 
     def _new_rnd(self, rnd_kwargs: dict[str, Any] | None) -> RND:
         if not isinstance(self.observation_space, spaces.Box):
