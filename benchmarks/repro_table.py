@@ -12,6 +12,16 @@ same ``progress.csv``/``config.yml`` files the plots use (:mod:`sb3_continuing.p
 The whole-run average of a run is the mean of its logged windows (equal windows of
 ``log_interval_steps``: the online average over the run); ``--first-steps N`` keeps only the
 windows ending at or before step ``N``, and ``--after-steps N`` only those after ``N``.
+
+``--claim`` prints what a reproduction claim reports, per seed and per setting: the whole-run
+average reward, the last-quarter average reward (windows after 3/4 of the run's last step), the
+goal reaches (summed over the run) and the state variance over the first ``--variance-steps``
+(200,000 by default, the paper's variance panel); ``--compare A B`` adds the test of the
+difference of the settings' whole-run means, ``A − B``: a bootstrap 95% interval (resampling
+each setting's runs, 10,000 times, seeded) and Welch's t-test with its two-sided p-value::
+
+    python benchmarks/repro_table.py results/r_bar_variance-medium/*/seed_* --claim \\
+        --compare reset noreset
 """
 
 from __future__ import annotations
@@ -20,6 +30,8 @@ import argparse
 import math
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -28,7 +40,7 @@ from sb3_continuing.plot import Run, group_runs, load_run
 WALL_KEY = "time/time_elapsed"
 
 
-def window_average(run: Run, metric: str, first: int | None, after: int | None) -> float:
+def window_average(run: Run, metric: str, first: float | None, after: float | None) -> float:
     """Mean of ``metric`` over the windows of ``run`` in ``(after, first]`` (NaN if none)."""
     steps, values = run.series(metric)
     keep = np.ones_like(values, dtype=bool)
@@ -103,6 +115,113 @@ def pivot(
     return "\n".join(lines)
 
 
+REWARD = "continuing/avg_reward"
+REACHES = "continuing/goal_reaches"
+VARIANCE = "continuing/state_variance"
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What a claim reports of one run."""
+
+    setting: str
+    seed: Any
+    steps: int
+    whole_run: float
+    last_quarter: float
+    goal_reaches: float
+    state_variance: float
+
+
+def summarize(run: Run, variance_steps: int) -> RunSummary:
+    """The claim's numbers of one run (NaN where a metric was never logged)."""
+    last = int(run.steps[-1]) if run.steps.size else 0
+    steps, reaches = run.series(REACHES)
+    return RunSummary(
+        setting=run.setting,
+        seed=run.value_of("seed"),
+        steps=last,
+        whole_run=window_average(run, REWARD, None, None),
+        last_quarter=window_average(run, REWARD, None, 0.75 * last),
+        goal_reaches=float(reaches.sum()) if steps.size else math.nan,
+        state_variance=window_average(run, VARIANCE, variance_steps, None),
+    )
+
+
+def claim_tables(summaries: Sequence[RunSummary], digits: int) -> str:
+    """A per-seed table, then a per-setting table of mean ± SE."""
+    cols = ("whole_run", "last_quarter", "goal_reaches", "state_variance")
+    head = "whole-run avg reward | last-quarter avg reward | goal reaches | state variance"
+    lines = [
+        f"| setting | seed | steps | {head} |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for s in summaries:
+        values = " | ".join(f"{getattr(s, c):.{digits}f}" for c in cols)
+        lines.append(f"| {s.setting} | {s.seed} | {s.steps} | {values} |")
+    lines += ["", f"| setting | runs | {head} (mean ± SE each) |", "| --- | --- |" + " --- |" * 4]
+    groups: dict[str, list[RunSummary]] = {}
+    for s in summaries:
+        groups.setdefault(s.setting, []).append(s)
+    for setting, group in groups.items():
+        cells = " | ".join(_fmt(*mean_se([getattr(s, c) for s in group]), digits) for c in cols)
+        lines.append(f"| {setting} | {len(group)} | {cells} |")
+    return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class Difference:
+    """``mean(a) − mean(b)`` with its bootstrap interval and Welch's test."""
+
+    diff: float
+    low: float
+    high: float
+    t: float
+    p: float
+
+
+def compare(
+    a: Sequence[float], b: Sequence[float], reps: int = 10_000, seed: int = 0
+) -> Difference:
+    """Difference of means ``a − b``: percentile bootstrap 95% interval (each sample resampled
+    with replacement, ``reps`` times, from a seeded generator) and Welch's two-sided t-test.
+
+    :raises ValueError: when either sample has fewer than two values (no test is possible).
+    """
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if x.size < 2 or y.size < 2:
+        raise ValueError(
+            f"--compare needs at least two runs per setting, got {x.size} and {y.size}"
+        )
+    from scipy import stats
+
+    rng = np.random.default_rng(seed)
+    boot = rng.choice(x, (reps, x.size)).mean(1) - rng.choice(y, (reps, y.size)).mean(1)
+    low, high = np.percentile(boot, [2.5, 97.5])
+    if x.std() == 0 and y.std() == 0:  # Welch's t is undefined without spread
+        t, p = (math.inf, 0.0) if x.mean() != y.mean() else (math.nan, math.nan)
+    else:
+        res = stats.ttest_ind(x, y, equal_var=False)
+        t, p = float(res.statistic), float(res.pvalue)
+    return Difference(float(x.mean() - y.mean()), float(low), float(high), t, p)
+
+
+def compare_line(summaries: Sequence[RunSummary], a: str, b: str, field: str, digits: int) -> str:
+    """One line: the difference of setting ``a``'s and ``b``'s means of ``field``."""
+    names = sorted({s.setting for s in summaries})
+    for name in (a, b):
+        if name not in names:
+            raise ValueError(f"--compare: no setting {name!r}; settings: {', '.join(names)}")
+    d = compare(
+        [getattr(s, field) for s in summaries if s.setting == a],
+        [getattr(s, field) for s in summaries if s.setting == b],
+    )
+    return (
+        f"{field}: {a} − {b} = {d.diff:.{digits}f}, bootstrap 95% interval "
+        f"[{d.low:.{digits}f}, {d.high:.{digits}f}], Welch t = {d.t:.3f}, p = {d.p:.4f}"
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("run_dirs", nargs="+")
@@ -111,9 +230,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--after-steps", dest="after", type=int, default=None)
     p.add_argument("--pivot", nargs=2, metavar=("ROWS", "COLS"), default=None)
     p.add_argument("--digits", type=int, default=4)
+    p.add_argument("--claim", action="store_true", help="per-seed and per-setting claim tables")
+    p.add_argument("--variance-steps", dest="variance_steps", type=int, default=200_000)
+    p.add_argument(
+        "--compare", nargs=2, metavar=("A", "B"), default=None, help="test A − B (with --claim)"
+    )
     args = p.parse_args(argv)
     runs = [load_run(d) for d in args.run_dirs]
-    if args.pivot:
+    if args.claim:
+        summaries = [summarize(r, args.variance_steps) for r in runs]
+        print(claim_tables(summaries, args.digits))
+        if args.compare:
+            try:
+                for field in ("whole_run", "last_quarter", "state_variance"):
+                    a, b = args.compare
+                    print(compare_line(summaries, a, b, field, args.digits))
+            except ValueError as exc:
+                print(f"repro_table: {exc}", file=sys.stderr)
+                return 2
+    elif args.pivot:
         rows, cols = args.pivot
         print(pivot(runs, args.metric, rows, cols, args.first, args.after, args.digits))
     else:

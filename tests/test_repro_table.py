@@ -52,3 +52,71 @@ def test_rows_hold_mean_and_standard_error_by_hand(
     grid = capsys.readouterr().out.strip().splitlines()
     assert grid[0] == "| fixed_mu \\ fixed_sigma | 1 |"
     assert grid[2:] == ["| 0 | 0.2 ± 0.1 (n=2) |", "| 1 | 2.0 ± 0.0 (n=1) |"]
+
+
+def _claim_run(path: Path, label: str, seed: int, rewards: list[float], reaches: list[int]) -> str:
+    """A run folder of 4 windows of 50,000 steps (a 200,000-step run)."""
+    path.mkdir(parents=True)
+    pd.DataFrame(
+        {
+            "time/total_timesteps": [50_000 * (i + 1) for i in range(4)],
+            "continuing/avg_reward": rewards,
+            "continuing/goal_reaches": reaches,
+            "continuing/state_variance": [4.0, 2.0, 1.0, 1.0],
+        }
+    ).to_csv(path / "progress.csv", index=False)
+    config = {"algo": "continuing_sac", "env": "X", "seed": seed, "extra": {"label": label}}
+    (path / "config.yml").write_text(yaml.safe_dump(config))
+    return str(path)
+
+
+def test_claim_tables_and_difference_by_hand(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    table = _load()
+    dirs = [
+        _claim_run(tmp_path / "r0", "reset", 0, [0.0, 1.0, 2.0, 5.0], [0, 1, 2, 5]),
+        _claim_run(tmp_path / "r1", "reset", 1, [1.0, 2.0, 3.0, 6.0], [1, 2, 3, 6]),
+        _claim_run(tmp_path / "r2", "reset", 2, [2.0, 3.0, 4.0, 7.0], [2, 3, 4, 7]),
+        _claim_run(tmp_path / "n0", "noreset", 0, [0.0, 0.0, 0.0, 0.0], [0, 0, 0, 0]),
+        _claim_run(tmp_path / "n1", "noreset", 1, [0.0, 0.0, 0.0, 0.0], [0, 0, 0, 0]),
+        _claim_run(tmp_path / "n2", "noreset", 2, [0.0, 0.0, 4.0, 0.0], [0, 0, 4, 0]),
+    ]
+    args = ["--claim", "--digits", "3", "--variance-steps", "100000"]
+    assert table.main([*dirs, *args, "--compare", "reset", "noreset"]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    # seed 0 of reset: whole run (0+1+2+5)/4 = 2; last quarter: the window at 200,000 only = 5;
+    # reaches 0+1+2+5 = 8; state variance over the first 100,000 steps (4+2)/2 = 3
+    assert out[2] == "| reset | 0 | 200000 | 2.000 | 5.000 | 8.000 | 3.000 |"
+    assert out[7] == "| noreset | 2 | 200000 | 1.000 | 0.000 | 4.000 | 3.000 |"
+    # per setting: reset's whole-run averages 2, 3, 4 -> 3 ± 1/sqrt(3); reaches 8, 12, 16 ->
+    # 12 ± 4/sqrt(3)
+    row = "| reset | 3 | 3.000 ± 0.577 | 6.000 ± 0.577 | 12.000 ± 2.309 | 3.000 ± 0.000 |"
+    assert out[11] == row
+    # Welch by hand, whole run: a = (2, 3, 4), b = (0, 0, 1); va = 1, vb = 1/3 (ddof 1)
+    # t = (3 − 1/3) / sqrt(1/3 + 1/9) = (8/3) / (2/3) = 4
+    # df = (4/9)² / ((1/3)²/2 + (1/9)²/2) = 3.2
+    from scipy import stats
+
+    p = 2 * stats.t.sf(4.0, 3.2)
+    whole = out[13]
+    assert whole.startswith("whole_run: reset − noreset = 2.667, bootstrap 95% interval [")
+    assert whole.endswith(f"Welch t = 4.000, p = {p:.4f}")
+    low, high = (float(v) for v in whole.split("[")[1].split("]")[0].split(", "))
+    # every resampled difference lies between min(a) − max(b) = 1 and max(a) − min(b) = 4
+    assert 1.0 <= low < 2.667 < high <= 4.0
+    # the bootstrap is seeded: the same interval twice
+    table.main([*dirs, *args, "--compare", "reset", "noreset"])
+    assert capsys.readouterr().out.strip().splitlines()[13] == whole
+
+
+def test_claim_compare_refuses_a_missing_setting_or_one_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    table = _load()
+    dirs = [
+        _claim_run(tmp_path / "r0", "reset", 0, [1.0] * 4, [0] * 4),
+        _claim_run(tmp_path / "n0", "noreset", 0, [0.0] * 4, [0] * 4),
+    ]
+    assert table.main([*dirs, "--claim", "--compare", "reset", "plain"]) == 2
+    assert "no setting 'plain'; settings: noreset, reset" in capsys.readouterr().err
+    assert table.main([*dirs, "--claim", "--compare", "reset", "noreset"]) == 2
+    assert "needs at least two runs per setting, got 1 and 1" in capsys.readouterr().err
