@@ -313,6 +313,40 @@ def policy_keywords(algo: str, policy: str) -> set[str] | None:
     return set(params) - {"self", "observation_space", "action_space", "lr_schedule"}
 
 
+#: SB3's policy names, each for one kind of observation space (rl-zoo's choice for Dict spaces).
+SPACE_POLICIES: tuple[str, ...] = ("MlpPolicy", "CnnPolicy", "MultiInputPolicy")
+
+
+def policy_for_space(policy: str, observation_space: Any) -> str:
+    """The SB3 policy name that fits an observation space, as the rl-zoo chooses it.
+
+    ``Dict`` → ``MultiInputPolicy``; an image ``Box`` (SB3's ``is_image_space``: uint8, three
+    dimensions) → ``CnnPolicy``; any other space → ``MlpPolicy``. A config's ``policy`` that
+    fits is kept, one of :data:`SPACE_POLICIES` that does not is replaced (so the shared
+    ``default:`` entry's ``MlpPolicy`` works for every task), and any other name is left alone.
+
+    >>> from gymnasium import spaces
+    >>> space = spaces.Dict({"observation": spaces.Box(-1, 1, (3,)), "goal": spaces.Box(-1, 1, (3,))})
+    >>> policy_for_space("MlpPolicy", space)
+    'MultiInputPolicy'
+    >>> policy_for_space("MlpPolicy", spaces.Box(-1, 1, (3,)))
+    'MlpPolicy'
+
+    :param policy: the config's policy name.
+    :param observation_space: the task's observation space.
+    """
+    from gymnasium import spaces
+    from stable_baselines3.common.preprocessing import is_image_space
+
+    if policy not in SPACE_POLICIES:
+        return policy
+    if isinstance(observation_space, spaces.Dict):
+        return "MultiInputPolicy"
+    if is_image_space(observation_space, check_channels=False):
+        return "CnnPolicy"
+    return "MlpPolicy"
+
+
 def check_policy_kwargs(
     policy_kwargs: Mapping[str, Any], algo: str, policy: str, where: str
 ) -> None:

@@ -57,6 +57,7 @@ from sb3_continuing.config import (
     load_run_config,
     load_yaml,
     parse_hyperparams_overrides,
+    policy_for_space,
 )
 
 PROG = "python -m sb3_continuing.train"
@@ -117,11 +118,16 @@ def _make_env(config: RunConfig) -> Any:
 def build_model(config: RunConfig, verbose: int = 0) -> BaseAlgorithm:
     """The model of a config, on a fresh copy of its task (no logger attached yet).
 
+    The policy comes from the task's observation space where the config's does not fit it
+    (:func:`~sb3_continuing.config.policy_for_space`: ``MultiInputPolicy`` for a ``Dict``
+    space); ``config.policy`` is updated, so ``config.yml`` records the policy that ran.
+
     :param config: a resolved config; its ``seed`` must be set.
     :param verbose: SB3 verbosity.
     """
     cls = algo_class(config.algo)
     env = _make_env(config)
+    config.policy = policy_for_space(config.policy, env.observation_space)
     return cls(config.policy, env, seed=config.seed, verbose=verbose, **config.model_kwargs())
 
 

@@ -23,6 +23,7 @@ from sb3_continuing.config import (
     parse_hyperparams_overrides,
     parse_literal,
     parse_policy_kwargs,
+    policy_for_space,
     shipped_experiments,
 )
 
@@ -318,3 +319,19 @@ def test_sac_entry_has_no_continuing_keywords(tmp_path: Path) -> None:
     ok = load_run_config("ContinuingHopper-reset", algo="sac", hyperparams=TINY)
     assert "log_interval_steps" not in ok.model_kwargs()  # goes to the metrics callback
     assert ok.hyperparams["log_interval_steps"] == 1000
+
+
+def test_policy_follows_the_observation_space() -> None:
+    """rl-zoo's choice: Dict -> MultiInputPolicy, an image Box -> CnnPolicy, else MlpPolicy."""
+    from gymnasium import spaces
+
+    vector = spaces.Box(-1.0, 1.0, (4,))
+    image = spaces.Box(0, 255, (64, 64, 3), dtype="uint8")
+    both = spaces.Dict({"image": image, "proprio": vector})
+    assert [policy_for_space(p, both) for p in ("MlpPolicy", "CnnPolicy")] == 2 * [
+        "MultiInputPolicy"
+    ]
+    assert policy_for_space("MlpPolicy", image) == "CnnPolicy"
+    assert policy_for_space("MultiInputPolicy", vector) == "MlpPolicy"
+    assert policy_for_space("MlpPolicy", vector) == "MlpPolicy"
+    assert policy_for_space("my_pkg.Policy", both) == "my_pkg.Policy"  # not one of SB3's names

@@ -247,3 +247,16 @@ def test_bad_input_in_a_real_process_and_verbose_traceback(tmp_path: Path) -> No
     )
     assert loud.returncode != 0
     assert "Traceback" in loud.stderr
+
+
+@pytest.mark.parametrize("env_name", ["ContinuingFetchReach-noreset", "ContinuingPointMaze-reset"])
+def test_dict_observation_tasks_get_multi_input_policy_from_the_default_config(
+    env_name: str, tmp_path: Path
+) -> None:
+    """The shared ``default:`` entry names MlpPolicy; a Dict space needs MultiInputPolicy."""
+    argv = ["--env", env_name, "--seed", "0", "-n", "100", "-f", str(tmp_path)]
+    assert main([*argv, "-params", *TINY]) == 0
+    run = tmp_path / "continuing_sac" / f"{env_name}_1"
+    assert load_run_dir_config(run).policy == "MultiInputPolicy"  # config.yml records it
+    model = ContinuingSAC.load(run / "model.zip")
+    assert type(model.policy).__name__ == "ContinuingMultiInputPolicy"

@@ -1,0 +1,35 @@
+"""Every setting of every shipped experiment file trains at ``--budget smoke`` (slow).
+
+This is what ``python -m sb3_continuing.sweep -conf FILE --budget smoke`` runs for each
+setting (one seed): :meth:`~sb3_continuing.config.Experiment.run_config` then
+:func:`~sb3_continuing.train.run_experiment`. A setting whose task has a ``Dict`` observation
+space (Fetch, PointMaze) gets ``MultiInputPolicy`` from the space although the files name none.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+
+from sb3_continuing.config import load_experiment, shipped_experiments
+from sb3_continuing.train import run_experiment
+
+SETTINGS = [
+    (path, setting.name)
+    for path in shipped_experiments()
+    for setting in load_experiment(path, "smoke").settings
+]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("path", "setting"), SETTINGS, ids=[f"{p.stem}:{s}" for p, s in SETTINGS]
+)
+def test_shipped_setting_runs_at_smoke_budget(path: Path, setting: str, tmp_path: Path) -> None:
+    exp = load_experiment(path, "smoke")
+    config = exp.run_config(setting, exp.seeds[0])
+    result = run_experiment(config, run_dir=tmp_path / "run", save_model=False)
+    assert result.num_timesteps == exp.n_timesteps
+    assert math.isfinite(result.online_average_reward)
