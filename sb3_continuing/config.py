@@ -629,6 +629,8 @@ def load_run_config(
     n_timesteps: int | None = None,
     seed: int | None = None,
     extra: Mapping[str, Any] | None = None,
+    overrides_where: str = "-params",
+    replace_policy_kwargs: bool = False,
 ) -> RunConfig:
     """Resolve the config of one run from a hyper-parameter file.
 
@@ -644,6 +646,12 @@ def load_run_config(
     :param n_timesteps: overrides the entry's ``n_timesteps``.
     :param seed: recorded in the config.
     :param extra: recorded with the run.
+    :param overrides_where: where ``hyperparams`` come from, for error messages (a bad value
+        there is blamed on it, not on the file).
+    :param replace_policy_kwargs: a ``policy_kwargs`` in ``hyperparams`` replaces the file's
+        and preset's as a whole (rl-zoo's ``-params``; the training command's choice), instead
+        of being merged into them key by key (what experiment switches such as ``net_norm``
+        need).
     :raises ConfigError: naming the file and key of any problem.
     """
     if algo not in ALGOS:
@@ -671,8 +679,8 @@ def load_run_config(
         check_keys(own, algo, f"{where}: {entry_key}")
         entry = deep_merge(entry, _normalize_policy_kwargs(own, f"{where}: {entry_key}"))
     overrides = dict(hyperparams or {})
-    check_keys(overrides, algo, "-params")
-    overrides = _normalize_policy_kwargs(overrides, "-params")
+    check_keys(overrides, algo, overrides_where)
+    overrides = check_values(_normalize_policy_kwargs(overrides, overrides_where), overrides_where)
     chosen = preset if preset is not None else entry.get("preset")
     base: dict[str, Any] = {}
     if chosen is not None:
@@ -681,7 +689,10 @@ def load_run_config(
                 f"{where}: unknown preset {chosen!r}; accepted: {', '.join(presets) or 'none'}"
             )
         base = presets[chosen]
-    merged = deep_merge(deep_merge(base, entry), overrides)
+    merged = deep_merge(base, entry)
+    if replace_policy_kwargs and "policy_kwargs" in overrides:
+        merged.pop("policy_kwargs", None)
+    merged = deep_merge(merged, overrides)
     merged.pop("preset", None)
     if n_timesteps is not None:
         merged["n_timesteps"] = n_timesteps
@@ -860,6 +871,7 @@ class Experiment:
             hyperparams=patch,
             n_timesteps=self.n_timesteps,
             seed=seed,
+            overrides_where=where,
             extra={
                 "experiment": self.name,
                 "figure": self.figure,

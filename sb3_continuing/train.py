@@ -417,7 +417,8 @@ def build_parser() -> ArgumentParser:
         nargs="+",
         default=None,
         metavar="KEY:VALUE",
-        help="override hyper-parameters, e.g. learning_starts:50",
+        help="override hyper-parameters, e.g. learning_starts:50; a policy_kwargs value "
+        "replaces the config's whole policy_kwargs, as in the rl-zoo",
     )
     p.add_argument(
         "--resume",
@@ -483,7 +484,7 @@ def config_from_args(args: Any) -> RunConfig:
     """The resolved config of a parsed command line."""
     from wrappers import get_spec
 
-    get_spec(args.env)  # unknown task: the registry's message lists the valid names
+    get_spec(args.env)  # unknown task: the registry's message suggests the closest names
     config = load_run_config(
         args.env,
         args.conf_file,
@@ -492,6 +493,7 @@ def config_from_args(args: Any) -> RunConfig:
         hyperparams=parse_hyperparams_overrides(args.hyperparams),
         n_timesteps=args.n_timesteps,
         seed=args.seed,
+        replace_policy_kwargs=True,
     )
     if args.eval_freq:
         eval_env = args.eval_env or re.sub(r"-noreset$", "-reset", args.env)

@@ -66,11 +66,17 @@ def test_registered_both_ways_with_design_periods(task: str) -> None:
         assert _time_limits(env) == []
 
 
-def test_unknown_name_lists_valid_names_and_suggests_closest() -> None:
+def test_unknown_name_suggests_the_closest_and_points_to_the_list() -> None:
     with pytest.raises(ValueError, match="Did you mean 'ContinuingHopper-noreset'") as err:
         make_env("ContinuingHoper-noreset")
-    assert "ContinuingReacher-reset" in str(err.value)
-    assert "\n" not in str(err.value)
+    message = str(err.value)
+    assert "Also close: ContinuingHopper-reset" in message
+    assert message.endswith(f"All {len(task_names())} names: python -m wrappers.list")
+    assert "\n" not in message
+    assert len(message) < 300  # not every name (94 of them: ~3,500 characters)
+    # a part of a name gets the names that contain it
+    with pytest.raises(ValueError, match="Did you mean 'ContinuingHopper-noreset'"):
+        make_env("Hopper")
     with pytest.raises(ValueError, match="unknown task 'bad'"):
         make_env("bad")
     # A base name without the suffix is unknown too, and the hint names a full one.

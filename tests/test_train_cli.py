@@ -20,7 +20,14 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_continuing import ContinuingSAC, make_env
 from sb3_continuing.config import load_run_config
-from sb3_continuing.train import load_run_dir_config, main, next_run_dir, run_experiment
+from sb3_continuing.train import (
+    config_from_args,
+    load_run_dir_config,
+    main,
+    next_run_dir,
+    parse_args,
+    run_experiment,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = [
@@ -260,3 +267,27 @@ def test_dict_observation_tasks_get_multi_input_policy_from_the_default_config(
     assert load_run_dir_config(run).policy == "MultiInputPolicy"  # config.yml records it
     model = ContinuingSAC.load(run / "model.zip")
     assert type(model.policy).__name__ == "ContinuingMultiInputPolicy"
+
+
+def test_bad_params_value_is_blamed_on_params(capsys: pytest.CaptureFixture) -> None:
+    assert main(["--env", "ContinuingReacher-noreset", "-params", "batch_size:abc"]) == 2
+    err = capsys.readouterr().err
+    assert "error: -params: batch_size must be a number, got 'abc'" in err
+    assert ".yml" not in err
+
+
+def test_params_policy_kwargs_replace_the_configs(tmp_path: Path) -> None:
+    """rl-zoo: ``-params policy_kwargs:...`` replaces the file's policy_kwargs as a whole."""
+    conf = tmp_path / "conf.yml"
+    conf.write_text(
+        "default:\n  n_timesteps: 100\n"
+        "  policy_kwargs: 'dict(net_arch=[64], net_norm=\"layer\", activation_fn=nn.Tanh)'\n"
+    )
+    base = ["--env", "ContinuingReacher-noreset", "-conf", str(conf)]
+    assert config_from_args(parse_args(base)).hyperparams["policy_kwargs"] == {
+        "net_arch": [64],
+        "net_norm": "layer",
+        "activation_fn": "nn.Tanh",
+    }
+    args = parse_args([*base, "-params", "policy_kwargs:dict(net_arch=[32])"])
+    assert config_from_args(args).hyperparams["policy_kwargs"] == {"net_arch": [32]}

@@ -101,10 +101,28 @@ def get_spec(name: str) -> tuple[TaskSpec, bool]:
     for suffix, with_resets in ((RESET_SUFFIX, True), (NORESET_SUFFIX, False)):
         if name.endswith(suffix) and name[: -len(suffix)] in _TASKS:
             return _TASKS[name[: -len(suffix)]], with_resets
+    raise ValueError(unknown_task_message(name))
+
+
+#: How many close names an unknown-name error shows after its suggestion.
+CLOSEST_SHOWN = 4
+
+
+def unknown_task_message(name: str) -> str:
+    """One line for an unknown name: the closest valid name, a few more, and where all are listed.
+
+    >>> unknown_task_message("ContinuingRecher-noreset")  # doctest: +ELLIPSIS
+    "unknown task 'ContinuingRecher-noreset'. Did you mean 'ContinuingReacher-noreset'? ..."
+
+    :param name: the name that is not registered.
+    """
     valid = task_names()
-    close = difflib.get_close_matches(name, valid, n=1, cutoff=0.5)
+    close = difflib.get_close_matches(name, valid, n=1 + CLOSEST_SHOWN, cutoff=0.5)
+    if not close:  # a part of a name, e.g. "Hopper"
+        close = [v for v in valid if name.lower() in v.lower()][: 1 + CLOSEST_SHOWN]
     hint = f" Did you mean {close[0]!r}?" if close else ""
-    raise ValueError(f"unknown task {name!r}.{hint} Valid names: {', '.join(valid)}")
+    others = f" Also close: {', '.join(close[1:])}." if len(close) > 1 else ""
+    return f"unknown task {name!r}.{hint}{others} All {len(valid)} names: python -m wrappers.list"
 
 
 def make_env(name: str, **kwargs: Any) -> gym.Env:
@@ -119,7 +137,8 @@ def make_env(name: str, **kwargs: Any) -> gym.Env:
     >>> obs, info = env.reset(seed=0)
 
     :param name: a name from :func:`task_names`, e.g. ``"ContinuingReacher-noreset"``.
-    :raises ValueError: for an unknown name; the message lists the valid ones and the closest.
+    :raises ValueError: for an unknown name; the message suggests the closest valid names and
+        points to ``python -m wrappers.list``.
     """
     get_spec(name)  # validates and explains
     return gym.make(name, **kwargs)
