@@ -28,6 +28,7 @@ import json
 import os
 from collections import defaultdict
 from contextlib import nullcontext
+from enum import Enum
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -694,14 +695,29 @@ def _copy_obs(obs: np.ndarray | dict[str, np.ndarray]) -> np.ndarray | dict[str,
 
 
 def _jsonable(value: Any) -> Any:
+    """Data for ``hyperparameters.json``: enums by value, named tuples (``TrainFreq``) as
+    mappings, schedules as their name and end values, never a Python repr such as
+    ``<TrainFrequencyUnit.STEP: 'step'>``."""
+    if isinstance(value, Enum):
+        return _jsonable(value.value)
+    if isinstance(value, np.generic):
+        return value.item()
     if value is None or isinstance(value, (bool, int, float, str)):
         return value
+    if isinstance(value, tuple) and hasattr(value, "_asdict"):
+        return {str(k): _jsonable(v) for k, v in value._asdict().items()}
     if isinstance(value, (list, tuple)):
         return [_jsonable(v) for v in value]
     if isinstance(value, dict):
         return {str(k): _jsonable(v) for k, v in value.items()}
     if isinstance(value, type):
         return value.__name__
+    if callable(value):  # a schedule of the remaining progress (1 at the start, 0 at the end)
+        name = getattr(value, "__qualname__", type(value).__name__).split(".<locals>")[0]
+        try:
+            return {"schedule": name, "start": float(value(1.0)), "end": float(value(0.0))}
+        except Exception:  # not a schedule
+            return name
     return repr(value)
 
 

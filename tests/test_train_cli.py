@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import os
 import signal
 import subprocess
@@ -291,3 +292,13 @@ def test_params_policy_kwargs_replace_the_configs(tmp_path: Path) -> None:
     }
     args = parse_args([*base, "-params", "policy_kwargs:dict(net_arch=[32])"])
     assert config_from_args(args).hyperparams["policy_kwargs"] == {"net_arch": [32]}
+
+
+def test_hyperparameters_json_holds_data_not_reprs(tmp_path: Path) -> None:
+    argv = ["--env", "ContinuingReacher-noreset", "--seed", "0", "-n", "100", "-f", str(tmp_path)]
+    assert main([*argv, "-params", *TINY, "learning_rate:lin_0.001"]) == 0
+    path = tmp_path / "continuing_sac" / "ContinuingReacher-noreset_1" / "hyperparameters.json"
+    params = json.loads(path.read_text())
+    assert "<" not in path.read_text()  # no <TrainFrequencyUnit...> or <function ...>
+    assert params["train_freq"] == {"frequency": 1, "unit": "step"}
+    assert params["learning_rate"] == {"schedule": "linear_schedule", "start": 0.001, "end": 0.0}
