@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import ast
 import copy
-import difflib
 import importlib
 import inspect
 import math
@@ -42,6 +41,8 @@ from typing import Any
 
 import yaml
 from torch import nn, optim
+
+from sb3_continuing.suggest import did_you_mean
 
 #: Folder of the shipped configs (``zoo_configs/`` at the repository root).
 ZOO_CONFIGS = Path(__file__).resolve().parent.parent / "zoo_configs"
@@ -296,8 +297,7 @@ def check_keys(entry: Mapping[str, Any], algo: str, where: str) -> None:
         if key in RUNNER_KEYS - {"self", "_init_setup_model"}:
             raise ConfigError(f"{where}: key {key!r} is set by the runner, not by a config")
         if key not in allowed:
-            close = difflib.get_close_matches(key, sorted(allowed), n=1, cutoff=0.6)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = did_you_mean(key, allowed)
             raise ConfigError(f"{where}: unknown key {key!r} for algo {algo!r}{hint}")
 
 
@@ -356,8 +356,7 @@ def check_policy_kwargs(
         return
     for key in policy_kwargs:
         if key not in allowed:
-            close = difflib.get_close_matches(key, sorted(allowed), n=1, cutoff=0.6)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = did_you_mean(key, allowed)
             raise ConfigError(f"{where}: unknown policy_kwargs key {key!r} for {policy}{hint}")
 
 
@@ -794,8 +793,7 @@ def switch_kwargs(switches: Mapping[str, Any], where: str) -> dict[str, Any]:
     patch: dict[str, Any] = {}
     for name, value in switches.items():
         if name not in SWITCHES:
-            close = difflib.get_close_matches(name, sorted(SWITCHES), n=1, cutoff=0.6)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            hint = did_you_mean(name, SWITCHES)
             raise ConfigError(
                 f"{where}: unknown switch {name!r}{hint}; accepted: {', '.join(sorted(SWITCHES))}"
             )

@@ -74,6 +74,7 @@ from sb3_continuing.policies import (
     ContinuingSACPolicy,
 )
 from sb3_continuing.step_metrics import StepMetrics, reset_kinds
+from sb3_continuing.suggest import check_keywords
 
 SelfContinuingSAC = TypeVar("SelfContinuingSAC", bound="ContinuingSAC")
 
@@ -142,6 +143,10 @@ class ContinuingSAC(InterventionsMixin, SAC):
         "CnnPolicy": ContinuingCnnPolicy,
         "MultiInputPolicy": ContinuingMultiInputPolicy,
     }
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> Any:
+        check_keywords(cls.__init__, kwargs, cls.__name__)  # a misspelled keyword: "did you mean"
+        return super().__new__(cls)
 
     def __init__(
         self,

@@ -335,3 +335,15 @@ def test_policy_follows_the_observation_space() -> None:
     assert policy_for_space("MultiInputPolicy", vector) == "MlpPolicy"
     assert policy_for_space("MlpPolicy", vector) == "MlpPolicy"
     assert policy_for_space("my_pkg.Policy", both) == "my_pkg.Policy"  # not one of SB3's names
+
+
+def test_misspelled_model_keyword_gets_a_suggestion() -> None:
+    env = wrappers.make_env("ContinuingReacher-noreset")
+    with pytest.raises(TypeError) as err:
+        ContinuingSAC("MlpPolicy", env, r_bar_stepsize=1e-3)
+    assert str(err.value) == (
+        "ContinuingSAC got an unexpected keyword argument 'r_bar_stepsize' "
+        "(did you mean 'r_bar_step_size'?)"
+    )
+    with pytest.raises(TypeError, match=r"'zzz'$"):  # nothing close: no hint
+        ContinuingSAC("MlpPolicy", env, zzz=1)
