@@ -326,7 +326,8 @@ def policy_for_space(policy: str, observation_space: Any) -> str:
     ``default:`` entry's ``MlpPolicy`` works for every task), and any other name is left alone.
 
     >>> from gymnasium import spaces
-    >>> space = spaces.Dict({"observation": spaces.Box(-1, 1, (3,)), "goal": spaces.Box(-1, 1, (3,))})
+    >>> box = spaces.Box(-1, 1, (3,))
+    >>> space = spaces.Dict({"observation": box, "desired_goal": box})
     >>> policy_for_space("MlpPolicy", space)
     'MultiInputPolicy'
     >>> policy_for_space("MlpPolicy", spaces.Box(-1, 1, (3,)))

@@ -24,9 +24,7 @@ SETTINGS = [
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    ("path", "setting"), SETTINGS, ids=[f"{p.stem}:{s}" for p, s in SETTINGS]
-)
+@pytest.mark.parametrize(("path", "setting"), SETTINGS, ids=[f"{p.stem}:{s}" for p, s in SETTINGS])
 def test_shipped_setting_runs_at_smoke_budget(path: Path, setting: str, tmp_path: Path) -> None:
     exp = load_experiment(path, "smoke")
     config = exp.run_config(setting, exp.seeds[0])
