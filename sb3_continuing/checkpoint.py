@@ -520,6 +520,10 @@ def capture_state(
         "action_noise": copy.deepcopy(model.action_noise),
         "callbacks": callback_states,
         "total_timesteps": int(model._total_timesteps),
+        # wall time of the run so far, so that time/time_elapsed goes on after a resume
+        "time_elapsed": max(time.time_ns() - model.start_time, 0) / 1e9
+        if model.start_time
+        else 0.0,
     }
 
 
@@ -884,6 +888,9 @@ class CheckpointCallback(BaseCallback):
     # -------------------------------------------------------------- work
     def _apply_pending(self, pending: dict[str, Any]) -> None:
         self.model.action_noise = copy.deepcopy(pending["action_noise"])
+        # time/time_elapsed and time/fps continue the run's (learn restarted SB3's clock)
+        self.model.start_time -= int(pending.get("time_elapsed", 0.0) * 1e9)
+        self.model._num_timesteps_at_start = 0
         saved = pending["callbacks"]
         stateful = [cb for cb in self._siblings if _callback_state(cb) is not None]
         for cb, state in zip(stateful, saved, strict=False):

@@ -151,6 +151,7 @@ def load_checkpoint(
         "manifest": manifest,
         "action_noise": state["action_noise"],
         "callbacks": state["callbacks"],
+        "time_elapsed": state.get("time_elapsed", 0.0),
     }
     return model
 

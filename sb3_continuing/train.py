@@ -47,6 +47,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import configure
 
+from sb3_continuing.checkpoint import checkpoint_step
 from sb3_continuing.cli import ArgumentParser, run_main, wants_verbose
 from sb3_continuing.config import (
     ALGOS,
@@ -258,11 +259,14 @@ def run_experiment(
             raise ValueError(f"--video-every must be a positive number of steps, got {video_every}")
         config.env_kwargs.setdefault("render_mode", "rgb_array")  # the recorder renders
     if resume is not None:  # the model, simulator and logs of the checkpoint (no env reset)
+        from sb3_continuing.checkpoint import PENDING
         from sb3_continuing.resume import resume_run
 
         model, folder, previous = resume_run(resume, _make_env(config), list(log_formats))
         if checkpoint_interval_steps is None:  # keep the run's own schedule
             checkpoint_interval_steps = previous or 0
+        if verbose:
+            print(f"resumed from step {model.num_timesteps} ({PENDING[model]['checkpoint']})")
     else:
         model = build_model(config, verbose=verbose)
         folder.mkdir(parents=True, exist_ok=True)
@@ -303,11 +307,16 @@ def run_experiment(
         env = model.get_env()
         if env is not None:
             env.close()
+    steps = int(model.num_timesteps)
+    if checkpointer is not None and checkpointer.interrupted and checkpointer.last_checkpoint:
+        # SB3 counts the step on which the signal stopped learn, but drops its transition:
+        # the run stands where its checkpoint does (what --resume continues from)
+        steps = checkpoint_step(checkpointer.last_checkpoint) or steps
     result = RunResult(
         run_dir=folder,
         online_average_reward=float(metrics.online_average_reward),
         last_window=dict(metrics.last_window),
-        num_timesteps=int(model.num_timesteps),
+        num_timesteps=steps,
         stopped=bool(watcher is not None and watcher.stopped),
         model=model,
         interrupted=checkpointer.interrupted if checkpointer is not None else None,
@@ -546,7 +555,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"Log path: {result.run_dir}")
         if result.interrupted:
             print(
-                f"{result.interrupted}: stopped after a checkpoint; continue with "
+                f"{result.interrupted}: stopped after the checkpoint at step "
+                f"{result.num_timesteps}; continue with "
                 f"{PROG} --resume {result.run_dir}"
             )
         return 0

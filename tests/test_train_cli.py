@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +21,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_continuing import ContinuingSAC, make_env
-from sb3_continuing.config import load_run_config
+from sb3_continuing.config import load_run_config, parse_hyperparams_overrides
 from sb3_continuing.train import (
     config_from_args,
     load_run_dir_config,
@@ -302,3 +303,46 @@ def test_hyperparameters_json_holds_data_not_reprs(tmp_path: Path) -> None:
     assert "<" not in path.read_text()  # no <TrainFrequencyUnit...> or <function ...>
     assert params["train_freq"] == {"frequency": 1, "unit": "step"}
     assert params["learning_rate"] == {"schedule": "linear_schedule", "start": 0.001, "end": 0.0}
+
+
+class _SignalAt(BaseCallback):
+    """Sleep (so the run has taken measurable time), then send SIGINT to this process."""
+
+    def __init__(self, step: int, sleep_s: float) -> None:
+        super().__init__()
+        self.step, self.sleep_s = step, sleep_s
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps == self.step:
+            time.sleep(self.sleep_s)
+            signal.raise_signal(signal.SIGINT)
+        return True
+
+
+def test_interrupt_and_resume_report_the_checkpoints_step_and_keep_the_clock(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    cfg = load_run_config(
+        "ContinuingReacher-noreset",
+        n_timesteps=300,
+        seed=0,
+        hyperparams=parse_hyperparams_overrides(TINY),
+    )
+    run = tmp_path / "run"
+    result = run_experiment(
+        cfg, run_dir=run, callbacks=[_SignalAt(150, 2.0)], checkpoint_interval_steps=0
+    )
+    assert result.interrupted == "SIGINT"
+    # SB3 counted step 151 but dropped it: the run stands at its checkpoint's step
+    assert result.num_timesteps == 150
+    assert [p.name for p in (run / "checkpoints").iterdir() if p.name.startswith("step_")] == [
+        "step_000000000150"
+    ]
+    capsys.readouterr()
+    assert main(["--resume", str(run), "-n", "300"]) == 0
+    out = capsys.readouterr().out
+    assert f"resumed from step 150 ({run / 'checkpoints' / 'step_000000000150'})" in out
+    progress = pd.read_csv(run / "progress.csv")
+    assert progress["time/total_timesteps"].tolist() == [100, 200, 300]
+    # the clock goes on from the first part's 2 s sleep instead of restarting at 0
+    assert progress["time/time_elapsed"].iloc[-1] >= 2
