@@ -241,11 +241,13 @@ class _MinQ(th.autograd.Function):
             rows = (ctx.argmin == j).nonzero().squeeze(1)
             if rows.numel() == 0:
                 continue
-            delta = grad_out[rows] @ linears[-1].weight  # ∂q/∂h of the last hidden layer
-            for k in range(len(linears) - 2, -1, -1):
-                # ReLU: ∂ passes where the activation is positive (ReLU's own backward kernel)
-                delta = th.ops.aten.threshold_backward(delta, ctx.hidden[j][k][rows], 0)
+            delta = grad_out[rows]
+            for k in range(len(linears) - 1, -1, -1):
+                if k < len(linears) - 1:
+                    # ReLU: ∂ passes where the activation is positive (ReLU's own backward kernel)
+                    delta = th.ops.aten.threshold_backward(delta, ctx.hidden[j][k][rows], 0)
                 weight = linears[k].weight
+                # the first layer's input is [features, actions]: keep the actions' columns
                 delta = delta @ (weight if k > 0 else weight[:, n_features:])
             grad_actions[rows] = delta
         return grad_actions, None, None

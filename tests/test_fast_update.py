@@ -280,3 +280,44 @@ def test_other_networks_fall_back_to_sb3s_calls(kwargs) -> None:
             model.critic(obs, actions), q_values(model.critic, obs, actions), strict=True
         )
     )
+
+
+# Every net_arch SB3 accepts: no hidden layer, one narrow one, unequal actor and critic depths.
+NET_ARCHS = {
+    "none": [],
+    "one_narrow": [4],
+    "qf8_pi8_4": dict(qf=[8], pi=[8, 4]),
+    "deeper_critic": dict(pi=[8], qf=[8, 8, 8]),
+    "critic_without_hidden": dict(pi=[8, 8], qf=[]),
+}
+
+
+@pytest.mark.parametrize("name", list(NET_ARCHS))
+def test_min_q_matches_autograd_for_every_net_arch(name: str) -> None:
+    model = ContinuingSAC(
+        "MlpPolicy",
+        gym.make("MountainCarContinuous-v0" if name == "none" else "Pendulum-v1"),
+        policy_kwargs=dict(net_arch=NET_ARCHS[name]),
+        seed=1,
+    )
+    critic = model.critic
+    assert supports_fast_min_q(critic)
+    obs = th.randn(64, *model.observation_space.shape)
+    actions = th.rand(64, *model.action_space.shape, requires_grad=True)
+    expected = th.minimum(*critic(obs, actions))
+    (grad_expected,) = th.autograd.grad(expected.sum() * 3.0, actions)
+    got = min_q(critic, obs, actions, fast=True)
+    (grad_got,) = th.autograd.grad(got.sum() * 3.0, actions)
+    th.testing.assert_close(got, expected.detach(), rtol=0, atol=0)
+    th.testing.assert_close(grad_got, grad_expected, rtol=1e-6, atol=1e-7)
+
+
+@pytest.mark.parametrize("name", list(NET_ARCHS))
+def test_fast_and_plain_update_agree_for_every_net_arch(name: str) -> None:
+    (plain, fast), _ = _train_both(dict(policy_kwargs=dict(net_arch=NET_ARCHS[name])))
+    a, b = _state(plain), _state(fast)
+    for key in a:
+        th.testing.assert_close(b[key], a[key], rtol=2e-5, atol=2e-6, msg=key)
+    fast.learning_starts = 0
+    fast.learn(100, reset_num_timesteps=False)  # and it trains in the loop
+    assert fast._n_updates >= 100
