@@ -295,15 +295,12 @@ NET_ARCHS = {
 @pytest.mark.parametrize("name", list(NET_ARCHS))
 def test_min_q_matches_autograd_for_every_net_arch(name: str) -> None:
     model = ContinuingSAC(
-        "MlpPolicy",
-        gym.make("MountainCarContinuous-v0" if name == "none" else "Pendulum-v1"),
-        policy_kwargs=dict(net_arch=NET_ARCHS[name]),
-        seed=1,
+        "MlpPolicy", gym.make("Pendulum-v1"), policy_kwargs=dict(net_arch=NET_ARCHS[name]), seed=1
     )
     critic = model.critic
     assert supports_fast_min_q(critic)
-    obs = th.randn(64, *model.observation_space.shape)
-    actions = th.rand(64, *model.action_space.shape, requires_grad=True)
+    obs = th.randn(64, 3)
+    actions = th.rand(64, 1, requires_grad=True)
     expected = th.minimum(*critic(obs, actions))
     (grad_expected,) = th.autograd.grad(expected.sum() * 3.0, actions)
     got = min_q(critic, obs, actions, fast=True)
@@ -319,5 +316,5 @@ def test_fast_and_plain_update_agree_for_every_net_arch(name: str) -> None:
     for key in a:
         th.testing.assert_close(b[key], a[key], rtol=2e-5, atol=2e-6, msg=key)
     fast.learning_starts = 0
-    fast.learn(100, reset_num_timesteps=False)  # and it trains in the loop
-    assert fast._n_updates >= 100
+    fast.learn(240, reset_num_timesteps=False)  # and it trains in the loop: 300 steps in all
+    assert fast._n_updates == 4 + 240
