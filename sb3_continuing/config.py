@@ -428,11 +428,6 @@ def check_values(kwargs: dict[str, Any], where: str) -> dict[str, Any]:
             raise ConfigError(f"{where}: {key} must be >= 0, got {value!r}")
         if key in _AT_MOST_ONE and number > 1:
             raise ConfigError(f"{where}: {key} must be in (0, 1], got {value!r}")
-    if "buffer_size" in out and "batch_size" in out and out["buffer_size"] < out["batch_size"]:
-        raise ConfigError(
-            f"{where}: buffer_size ({out['buffer_size']}) must be >= batch_size "
-            f"({out['batch_size']})"
-        )
     return out
 
 

@@ -202,14 +202,6 @@ class ContinuingSAC(InterventionsMixin, SAC):
             raise ValueError(
                 f"log_interval_steps must be a positive int, got {log_interval_steps!r}"
             )
-        if (
-            isinstance(buffer_size, int)
-            and isinstance(batch_size, int)
-            and buffer_size < batch_size
-        ):
-            raise ValueError(
-                f"buffer_size ({buffer_size}) must be at least batch_size ({batch_size})"
-            )
         for name, lr in (
             ("learning_rate", learning_rate),
             ("critic_learning_rate", critic_learning_rate),

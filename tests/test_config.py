@@ -273,7 +273,6 @@ def test_malformed_yaml_is_one_line_with_position(tmp_path: Path) -> None:
         ({"r_bar_step_size": -1e-3}, "r_bar_step_size must be > 0, got -0.001"),
         ({"learning_rate": 0}, "learning_rate must be > 0"),
         ({"gamma": 1.5}, "gamma must be in (0, 1], got 1.5"),
-        ({"buffer_size": 100, "batch_size": 256}, "buffer_size (100) must be >= batch_size (256)"),
         ({"batch_size": 12.5}, "batch_size must be an integer, got 12.5"),
         ({"learning_starts": "soon"}, "learning_starts must be a number, got 'soon'"),
         ({"learning_starts": -1}, "learning_starts must be >= 0"),

@@ -144,7 +144,6 @@ def test_separate_learning_rates_are_applied() -> None:
         (dict(r_bar_step_size=-1.0), "r_bar_step_size must be in (0, 1]"),
         (dict(r_bar_estimator="median"), "r_bar_estimator must be one of ema, td"),
         (dict(log_interval_steps=0), "log_interval_steps must be a positive int"),
-        (dict(buffer_size=4, batch_size=8), "buffer_size (4) must be at least batch_size (8)"),
         (dict(critic_learning_rate=-1e-3), "critic_learning_rate must be positive"),
     ],
 )

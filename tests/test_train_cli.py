@@ -186,10 +186,6 @@ BAD_INPUT = [
         "r_bar_step_size must be > 0",
     ),
     (
-        ["--env", "ContinuingReacher-noreset", "-params", "buffer_size:10"],
-        "buffer_size (10) must be >= batch_size (256)",
-    ),
-    (
         ["--env", "ContinuingReacher-noreset", "-n", "-5"],
         "-n/--n-timesteps must be positive, got -5",
     ),
