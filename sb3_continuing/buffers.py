@@ -25,6 +25,16 @@ Sampling draws the same random indices as SB3's buffer (same calls to ``np.rando
 the same stream and seed it returns the same transitions, equal up to the float32 cast that
 SB3's policies apply anyway.
 
+With ``n_steps=n > 1`` (what ``ContinuingSAC(n_steps=n)`` sets up, as SB3's
+``NStepReplayBuffer``) a sample is an n-step transition: ``rewards`` holds
+``Σ_{k<m} γ^k·r_{t+k}``, ``discounts`` holds ``γ^m`` and ``next_observations`` the next state of
+transition ``t+m−1``, with ``m ≤ n`` the number of rewards summed. The sum goes on while the
+stream is continuous, through state-based resets (whose next state is the post-reset state, the
+next stored one), and stops at the first transition whose next observation is kept aside: a
+time-based reset (its next state ``s_T`` is not where the agent went on from) or the newest
+transition (its successor is not stored yet). ``dones`` stay 0
+(:mod:`sb3_continuing.n_step`).
+
 >>> import numpy as np
 >>> from gymnasium import spaces
 >>> buf = CompactReplayBuffer(8, spaces.Box(-1, 1, (2,)), spaces.Box(-1, 1, (1,)))
@@ -74,6 +84,9 @@ class CompactReplayBuffer(ReplayBuffer):
         observation once; SB3's variant writes into ``dones``).
     :param handle_timeout_termination: accepted for SB3 compatibility; without dones there is
         nothing to mask.
+    :param n_steps: rewards summed per sample (n-step returns; 1: one-step transitions and
+        ``discounts=None``, as SB3's ``ReplayBuffer``).
+    :param gamma: the discount γ of the n-step sums (used only when ``n_steps > 1``).
     """
 
     def __init__(
@@ -85,6 +98,8 @@ class CompactReplayBuffer(ReplayBuffer):
         n_envs: int = 1,
         optimize_memory_usage: bool = False,
         handle_timeout_termination: bool = True,
+        n_steps: int = 1,
+        gamma: float = 0.99,
     ) -> None:
         if not isinstance(observation_space, spaces.Box):
             raise TypeError(
@@ -98,12 +113,16 @@ class CompactReplayBuffer(ReplayBuffer):
             )
         if not isinstance(buffer_size, (int, np.integer)) or buffer_size <= 0:
             raise ValueError(f"buffer_size must be a positive int, got {buffer_size!r}")
+        if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
+            raise ValueError(f"n_steps must be a positive int, got {n_steps!r}")
         BaseBuffer.__init__(
             self, buffer_size, observation_space, action_space, device, n_envs=n_envs
         )
         self.buffer_size = max(int(buffer_size) // n_envs, 1)
         self.optimize_memory_usage = False
         self.handle_timeout_termination = handle_timeout_termination
+        self.n_steps = int(n_steps)
+        self.gamma = float(gamma)
         obs_dtype = _storage_dtype(observation_space.dtype)
         act_dtype = _storage_dtype(action_space.dtype)
         self.observations = np.zeros((self.buffer_size, n_envs, *self.obs_shape), dtype=obs_dtype)
@@ -224,13 +243,45 @@ class CompactReplayBuffer(ReplayBuffer):
         # the same draw as SB3's ReplayBuffer._get_samples (its legacy global RNG, on purpose)
         env_indices = np.random.randint(0, high=self.n_envs, size=(len(batch_inds),))  # noqa: NPY002
         obs = self._normalize_obs(self.observations[batch_inds, env_indices], env)
-        next_obs = self._normalize_obs(self._next_obs(batch_inds, env_indices), env)
         actions = self.actions[batch_inds, env_indices]
-        rewards = self._normalize_reward(self.rewards[batch_inds, env_indices].reshape(-1, 1), env)
         dones = np.zeros((len(batch_inds), 1), dtype=np.float32)
-        # fancy indexing already made fresh arrays: no second copy
-        arrays = (obs, actions, next_obs, dones, rewards)
-        return ReplayBufferSamples(*(self.to_torch(a, copy=False) for a in arrays))  # type: ignore[arg-type]
+        if getattr(self, "n_steps", 1) == 1:  # (a buffer pickled before n_steps has none)
+            next_obs = self._normalize_obs(self._next_obs(batch_inds, env_indices), env)
+            rewards = self._normalize_reward(
+                self.rewards[batch_inds, env_indices].reshape(-1, 1), env
+            )
+            # fancy indexing already made fresh arrays: no second copy
+            arrays = (obs, actions, next_obs, dones, rewards)
+            return ReplayBufferSamples(*(self.to_torch(a, copy=False) for a in arrays))  # type: ignore[arg-type]
+        last, rewards, discounts = self._n_step_sums(batch_inds, env_indices, env)
+        next_obs = self._normalize_obs(self._next_obs(last, env_indices), env)
+        return ReplayBufferSamples(
+            observations=self.to_torch(obs, copy=False),  # type: ignore[arg-type]
+            actions=self.to_torch(actions, copy=False),
+            next_observations=self.to_torch(next_obs, copy=False),  # type: ignore[arg-type]
+            dones=self.to_torch(dones, copy=False),
+            rewards=self.to_torch(rewards, copy=False),
+            discounts=self.to_torch(discounts, copy=False),
+        )
+
+    def _n_step_sums(
+        self, batch_inds: np.ndarray, env_indices: np.ndarray, env: VecNormalize | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For each sample: the index of its last summed transition ``t+m−1``,
+        ``Σ_{k<m} γ^k·r_{t+k}`` and ``γ^m`` (both ``(batch, 1)`` float32)."""
+        steps = np.arange(self.n_steps)
+        rows = (batch_inds[:, None] + steps) % self.buffer_size  # [batch, n]
+        envs = env_indices[:, None]
+        # the sum stops at the first transition whose next observation is kept aside (a
+        # time-based reset or the newest one): the stream does not go on from there
+        stops = self._aside_slot[rows, envs] >= 0
+        stops[:, -1] = True
+        m = stops.argmax(axis=1) + 1  # rewards summed, 1 … n
+        rewards = self._normalize_reward(self.rewards[rows, envs], env)
+        weights = np.where(steps < m[:, None], self.gamma**steps, 0.0)
+        n_step_rewards = (rewards * weights).sum(axis=1, keepdims=True, dtype=np.float64)
+        discounts = (self.gamma ** m[:, None]).astype(np.float32)
+        return (batch_inds + m - 1) % self.buffer_size, n_step_rewards.astype(np.float32), discounts
 
 
 class _NextObservations:

@@ -431,6 +431,56 @@ def check_values(kwargs: dict[str, Any], where: str) -> dict[str, Any]:
     return out
 
 
+def replay_buffer_classes() -> dict[str, type]:
+    """The replay buffers a config may name in ``replay_buffer_class`` (rl-zoo's
+    ``replay_buffer_class: HerReplayBuffer``), by class name (the full dotted name that
+    :func:`to_data` writes is accepted too)."""
+    from stable_baselines3 import HerReplayBuffer
+    from stable_baselines3.common.buffers import (
+        DictReplayBuffer,
+        NStepReplayBuffer,
+        ReplayBuffer,
+    )
+
+    from sb3_continuing.buffers import CompactReplayBuffer
+
+    classes = [ReplayBuffer, DictReplayBuffer, NStepReplayBuffer, HerReplayBuffer]
+    return {cls.__name__: cls for cls in [*classes, CompactReplayBuffer]}
+
+
+def replay_buffer_class(name: str, where: str = "replay_buffer_class") -> type:
+    """The replay buffer class of a config's ``replay_buffer_class`` name.
+
+    >>> replay_buffer_class("HerReplayBuffer").__name__
+    'HerReplayBuffer'
+
+    :param name: a key of :func:`replay_buffer_classes`.
+    :param where: file and key, for the error message.
+    :raises ConfigError: for any other name, listing the accepted ones.
+    """
+    classes = replay_buffer_classes()
+    dotted = {f"{c.__module__}.{c.__qualname__}": c for c in classes.values()}
+    if name in dotted:
+        return dotted[name]
+    if name not in classes:
+        raise ConfigError(
+            f"{where}: unknown replay buffer {name!r}; accepted: {', '.join(sorted(classes))}"
+        )
+    return classes[name]
+
+
+def parse_replay_buffer_kwargs(value: Any, where: str = "replay_buffer_kwargs") -> dict[str, Any]:
+    """``replay_buffer_kwargs`` from a YAML mapping or a literal string such as
+    ``"dict(n_sampled_goal=4, goal_selection_strategy='future')"`` (rl-zoo's form)."""
+    if value is None:
+        return {}
+    if isinstance(value, str):
+        value = parse_literal(value, where)
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{where}: replay_buffer_kwargs must be a mapping, got {value!r}")
+    return {str(k): v for k, v in value.items()}
+
+
 def linear_schedule(initial_value: float) -> Callable[[float], float]:
     """rl-zoo's ``lin_X`` learning rate: ``X`` times the remaining progress (1 → 0)."""
 
@@ -534,6 +584,14 @@ class RunConfig:
             kwargs["learning_rate"] = linear_schedule(float(lr[4:]))
         if isinstance(kwargs.get("train_freq"), list):
             kwargs["train_freq"] = tuple(kwargs["train_freq"])
+        if isinstance(kwargs.get("replay_buffer_class"), str):
+            kwargs["replay_buffer_class"] = replay_buffer_class(
+                kwargs["replay_buffer_class"], f"{self.source}: replay_buffer_class"
+            )
+        if "replay_buffer_kwargs" in kwargs:
+            kwargs["replay_buffer_kwargs"] = parse_replay_buffer_kwargs(
+                kwargs["replay_buffer_kwargs"], f"{self.source}: replay_buffer_kwargs"
+            )
         return kwargs
 
     def to_dict(self) -> dict[str, Any]:

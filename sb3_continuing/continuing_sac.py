@@ -26,6 +26,7 @@ from __future__ import annotations
 import inspect
 import json
 import os
+import warnings
 from collections import defaultdict
 from contextlib import nullcontext
 from enum import Enum
@@ -65,8 +66,10 @@ from sb3_continuing.fast_update import (
     q_values,
     set_fused_adam,
 )
+from sb3_continuing.her import buffer_dones, her_can_sample
 from sb3_continuing.interventions import InterventionsMixin
 from sb3_continuing.monitor import ContinuingMonitor
+from sb3_continuing.n_step import buffer_n_steps, check_n_step_settings, discount_sum
 from sb3_continuing.nan_guard import check_finite
 from sb3_continuing.policies import (
     ContinuingCnnPolicy,
@@ -110,7 +113,10 @@ class ContinuingSAC(InterventionsMixin, SAC):
 
     The default replay buffer for Box observations is
     :class:`~sb3_continuing.buffers.CompactReplayBuffer` (each observation stored once, as
-    float32); pass ``replay_buffer_class=ReplayBuffer`` for SB3's.
+    float32); pass ``replay_buffer_class=ReplayBuffer`` for SB3's. ``n_steps`` (SB3's keyword)
+    gives the differential n-step target (:mod:`sb3_continuing.n_step`); with
+    ``replay_buffer_class=HerReplayBuffer`` the task's resets are the buffer's episode ends
+    (:mod:`sb3_continuing.her`).
 
     Interventions and diagnostics (sections 4–5, appendix; all off by default, see
     ``docs/interventions.md``; layer norm and pnorm are ``policy_kwargs``: ``net_norm``,
@@ -164,6 +170,7 @@ class ContinuingSAC(InterventionsMixin, SAC):
         replay_buffer_class: type[ReplayBuffer] | None = None,
         replay_buffer_kwargs: dict[str, Any] | None = None,
         optimize_memory_usage: bool = False,
+        n_steps: int = 1,
         ent_coef: str | float = "auto",
         target_update_interval: int = 1,
         target_entropy: str | float = "auto",
@@ -238,6 +245,7 @@ class ContinuingSAC(InterventionsMixin, SAC):
             replay_buffer_class=replay_buffer_class,
             replay_buffer_kwargs=replay_buffer_kwargs,
             optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
             ent_coef=ent_coef,
             target_update_interval=target_update_interval,
             target_entropy=target_entropy,
@@ -311,7 +319,15 @@ class ContinuingSAC(InterventionsMixin, SAC):
             and not self.optimize_memory_usage
         ):
             self.replay_buffer_class = CompactReplayBuffer  # Dict spaces: SB3's DictReplayBuffer
-        super()._setup_model()
+            if self.n_steps > 1:  # what SB3 gives its NStepReplayBuffer
+                self.replay_buffer_kwargs.update({"n_steps": self.n_steps, "gamma": self.gamma})
+        with warnings.catch_warnings():
+            if self.replay_buffer_kwargs.get("n_steps") == self.n_steps:
+                # SB3 warns that a custom buffer class ignores n_steps: this one takes it
+                warnings.filterwarnings("ignore", r"`n_steps=\d+` is ignored", UserWarning)
+            super()._setup_model()
+        buffer_gamma = getattr(self.replay_buffer, "gamma", self.gamma)
+        check_n_step_settings(buffer_n_steps(self.replay_buffer), buffer_gamma, self.rnd_coef)
         self.critic_lr_schedule = FloatSchedule(
             self.learning_rate if self.critic_learning_rate is None else self.critic_learning_rate
         )
@@ -347,7 +363,8 @@ class ContinuingSAC(InterventionsMixin, SAC):
         dones: np.ndarray,
         infos: list[dict[str, Any]],
     ) -> None:
-        """Store ``(s, a, r, s′, done=0)``; update R̄ and the step metrics.
+        """Store ``(s, a, r, s′, done=0)``; update R̄ and the step metrics. A HER buffer gets
+        the resets as its episode ends instead (:mod:`sb3_continuing.her`).
 
         ``new_obs`` is already the first observation after a reset (the VecEnv resets by
         itself). After a state-based reset it is the next state; after a time-based reset the
@@ -380,7 +397,7 @@ class ContinuingSAC(InterventionsMixin, SAC):
             next_obs,  # type: ignore[arg-type]
             buffer_action,
             reward_,
-            np.zeros_like(dones, dtype=np.float32),  # continuing: there are no terminal states
+            buffer_dones(replay_buffer, dones),  # 0: no terminal states (HER: the resets)
             infos,
         )
         self._average_reward.observe_rewards(reward_)  # R̄ ← (1 − α_R̄)·R̄ + α_R̄·r
@@ -530,6 +547,8 @@ class ContinuingSAC(InterventionsMixin, SAC):
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         """SAC's update (same order as SB3) with the differential TD target, through hooks."""
+        if not her_can_sample(self.replay_buffer, self.env, self.num_timesteps):
+            return  # a HER buffer before the first reset: nothing to relabel yet
         self.policy.set_training_mode(True)
         self._update_learning_rate([])
         optimizers = [self.actor.optimizer, self.critic.optimizer, self.ent_coef_optimizer]
@@ -641,9 +660,21 @@ class ContinuingSAC(InterventionsMixin, SAC):
 
     def _critic_target(self, replay_data: ReplayBufferSamples, ent_coef: th.Tensor) -> th.Tensor:
         """Hook: the differential TD target ``y = r − R̄ + γ·(min_j Q̄_j(s′,a′) − α·log π(a′|s′))``
-        (paper, equation of J(φ_i) in section 3). ``done`` is always 0 in a continuing task."""
+        (paper, equation of J(φ_i) in section 3). ``done`` is always 0 in a continuing task.
+
+        From an n-step buffer (``discounts`` in the batch), the differential n-step target
+        ``Σ_{k<m} γ^k·(r_{t+k} − R̄) + γ^m·(min_j Q̄_j(s_{t+m},a′) − α·log π(a′|s_{t+m}))``
+        (:mod:`sb3_continuing.n_step`)."""
         rewards = self._batch_rewards(replay_data)
-        return rewards - self.r_bar + self.gamma * self._next_state_value(replay_data, ent_coef)
+        next_value = self._next_state_value(replay_data, ent_coef)
+        discounts = replay_data.discounts
+        if discounts is None:
+            return rewards - self.r_bar + self.gamma * next_value
+        n_steps = buffer_n_steps(self.replay_buffer)
+        gamma = float(getattr(self.replay_buffer, "gamma", self.gamma))
+        check_n_step_settings(n_steps, gamma, self.rnd_coef)
+        r_bar_weight = discount_sum(discounts, gamma) if n_steps > 1 else 1.0  # Σ_{k<m} γ^k
+        return rewards - self.r_bar * r_bar_weight + discounts * next_value
 
     def _critic_loss(
         self, current_q_values: tuple[th.Tensor, ...], target_q_values: th.Tensor

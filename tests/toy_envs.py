@@ -35,3 +35,31 @@ class CountingEnv(gym.Env[np.ndarray, np.ndarray]):
         self.t += 1
         terminated = self.terminate_every is not None and self.t % self.terminate_every == 0
         return self._obs(), self.reward, terminated, False, {"original_reward": 2 * self.reward}
+
+
+class ScriptedResetsEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Observation ``[k, resets so far]`` with ``k`` the steps taken since construction (it does
+    not restart at a reset); the reward of step ``k`` is ``k``; step ``k`` is a state-based
+    reset if ``k`` is in ``terminate_at`` and a time-based one if it is in ``truncate_at``."""
+
+    def __init__(self, terminate_at: tuple[int, ...] = (), truncate_at: tuple[int, ...] = ()):
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, shape=(2,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self.terminate_at, self.truncate_at = set(terminate_at), set(truncate_at)
+        self.k = 0
+        self.resets = -1
+
+    def _obs(self) -> np.ndarray:
+        return np.array([self.k, self.resets], dtype=np.float32)
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self.resets += 1
+        return self._obs(), {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        self.k += 1
+        terminated, truncated = self.k in self.terminate_at, self.k in self.truncate_at
+        return self._obs(), float(self.k), terminated, truncated, {}
