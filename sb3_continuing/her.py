@@ -74,8 +74,9 @@ def her_can_sample(buffer: Any, env: VecEnv | None, num_timesteps: int) -> bool:
         if name is not None and name.endswith("-noreset")
         else "NAME-reset"
     )
+    task = repr(name) if name is not None else "the task"
     raise ValueError(
-        f"HerReplayBuffer relabels goals between resets, and {name!r} has no time limit and "
+        f"HerReplayBuffer relabels goals between resets, and {task} has no time limit and "
         f"made no reset in its first {num_timesteps} steps: use a task with resets "
         f"({with_resets}) or another replay buffer"
     )
