@@ -6,6 +6,7 @@
 
 from sb3_continuing.callbacks import AlphaToggleCallback, NetworkResetCallback, RNDCallback
 from sb3_continuing.continuing_sac import ContinuingSAC
+from sb3_continuing.evaluation import DeployedEvalCallback, evaluate_continuing
 from sb3_continuing.interventions import PAPER_SETTINGS, paper_setting
 from sb3_continuing.policies import (
     ContinuingCnnPolicy,
@@ -24,8 +25,10 @@ __all__ = [
     "ContinuingMultiInputPolicy",
     "ContinuingSAC",
     "ContinuingSACPolicy",
+    "DeployedEvalCallback",
     "NetworkResetCallback",
     "RNDCallback",
+    "evaluate_continuing",
     "list_tasks",
     "make_env",
     "paper_setting",

@@ -12,6 +12,10 @@ callback only *renders* the training env (``env_method("render")``), which reads
 and changes nothing, so a run with videos follows the same trajectory as one without (tested
 for this package's MuJoCo tasks).
 
+:class:`RecordMp4` is the same for an evaluation (``python -m sb3_continuing.evaluate RUN_DIR
+--video``): a wrapper that renders after every step and streams the frames to one mp4
+(:class:`Mp4Writer`), so a long evaluation never holds its frames in memory.
+
 The training env must be built with ``render_mode="rgb_array"``, e.g.
 ``make_env("CorridorAnt-noreset", render_mode="rgb_array")``; headless machines need
 ``MUJOCO_GL=egl`` (or ``osmesa``) for the MuJoCo tasks.
@@ -29,42 +33,126 @@ from __future__ import annotations
 import os
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-__all__ = ["VideoRecorderCallback", "write_mp4"]
+__all__ = ["Mp4Writer", "RecordMp4", "VideoRecorderCallback", "write_mp4"]
+
+
+class Mp4Writer:
+    """An H.264 mp4 (yuv420p, playable everywhere) written frame by frame, never held in memory.
+
+    Frames are RGB ``uint8`` arrays (H, W, 3), all of the first frame's size; odd sizes are
+    padded by one edge pixel (yuv420p needs even sizes) rather than rescaled. The file is
+    opened at the first frame, so a writer that never gets one writes nothing.
+
+    :param path: file to write; its folder is created.
+    :param fps: frames per second.
+    """
+
+    def __init__(self, path: str, fps: int = 30) -> None:
+        self.path = path
+        self.fps = fps
+        #: Frames written so far.
+        self.n_frames = 0
+        self._writer: Any = None
+        self._shape: tuple[int, ...] | None = None
+        self._pad: tuple[tuple[int, int], ...] = ()
+
+    def append(self, frame: np.ndarray) -> None:
+        """Write one frame."""
+        frame = np.asarray(frame, dtype=np.uint8)
+        if self._shape is None:
+            if frame.ndim != 3 or frame.shape[2] != 3:
+                raise ValueError(f"frames must be RGB arrays of shape (H, W, 3), got {frame.shape}")
+            import imageio.v2 as imageio
+
+            self._shape = frame.shape
+            self._pad = ((0, frame.shape[0] % 2), (0, frame.shape[1] % 2), (0, 0))
+            os.makedirs(os.path.dirname(os.path.abspath(self.path)), exist_ok=True)
+            self._writer = imageio.get_writer(
+                self.path, fps=self.fps, codec="libx264", macro_block_size=2
+            )
+        elif frame.shape != self._shape:
+            raise ValueError(f"all frames must have shape {self._shape}, got {frame.shape}")
+        padded = any(p[1] for p in self._pad)
+        self._writer.append_data(np.pad(frame, self._pad, mode="edge") if padded else frame)
+        self.n_frames += 1
+
+    def close(self) -> None:
+        """Finish the file (a second call does nothing)."""
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
 
 
 def write_mp4(path: str, frames: list[np.ndarray], fps: int = 30) -> str:
-    """Write RGB ``uint8`` frames (H, W, 3) to an H.264 mp4 (yuv420p, playable everywhere).
-
-    Odd frame sizes are padded by one edge pixel (yuv420p needs even sizes) rather than
-    rescaled.
+    """Write RGB ``uint8`` frames (H, W, 3) to an H.264 mp4 (:class:`Mp4Writer`).
 
     :param path: file to write; its folder is created.
     :param frames: the frames, all of one size.
     :param fps: frames per second.
     :return: ``path``.
     """
-    import imageio.v2 as imageio
-
     if not frames:
         raise ValueError("write_mp4 needs at least one frame")
-    first = np.asarray(frames[0])
-    if first.ndim != 3 or first.shape[2] != 3:
-        raise ValueError(f"frames must be RGB arrays of shape (H, W, 3), got {first.shape}")
-    pad = ((0, first.shape[0] % 2), (0, first.shape[1] % 2), (0, 0))
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    writer = imageio.get_writer(path, fps=fps, codec="libx264", macro_block_size=2)
+    writer = Mp4Writer(path, fps=fps)
     try:
         for frame in frames:
-            frame = np.asarray(frame, dtype=np.uint8)
-            if frame.shape != first.shape:
-                raise ValueError(f"all frames must have shape {first.shape}, got {frame.shape}")
-            writer.append_data(np.pad(frame, pad, mode="edge") if any(p[1] for p in pad) else frame)
+            writer.append(frame)
     finally:
         writer.close()
     return path
+
+
+class RecordMp4(gym.Wrapper[Any, Any, Any, Any]):
+    """Render the env after every ``reset`` and ``step`` into an mp4, streamed to disk.
+
+    For an evaluation of a task that never ends (``python -m sb3_continuing.evaluate
+    RUN_DIR --video``): the whole stream, resets included, in one file, with at most
+    ``max_frames`` frames (then it stops recording and the env goes on). The file is
+    finished by :meth:`close`. The env must be built with ``render_mode="rgb_array"``.
+
+    :param env: the env to record.
+    :param path: the mp4 to write.
+    :param fps: frames per second (default: the env's ``metadata["render_fps"]``, else 30,
+        so the video plays in simulated real time).
+    :param max_frames: stop recording after this many frames (``None``: never).
+    """
+
+    def __init__(
+        self, env: gym.Env, path: str, fps: int | None = None, max_frames: int | None = None
+    ) -> None:
+        super().__init__(env)
+        if env.render_mode != "rgb_array":
+            raise ValueError(
+                "RecordMp4 records rendered frames: build the env with render_mode='rgb_array' "
+                f"(e.g. make_env(name, render_mode='rgb_array')), got {env.render_mode!r}"
+            )
+        if max_frames is not None and max_frames < 1:
+            raise ValueError(f"max_frames must be a positive integer or None, got {max_frames!r}")
+        fps = fps or int(env.metadata.get("render_fps") or 30)
+        self.writer = Mp4Writer(path, fps=fps)
+        self.max_frames = max_frames
+
+    def _record(self) -> None:
+        if self.max_frames is None or self.writer.n_frames < self.max_frames:
+            self.writer.append(np.asarray(self.env.render()))
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+        out = self.env.reset(seed=seed, options=options)
+        self._record()
+        return out
+
+    def step(self, action: Any) -> Any:
+        out = self.env.step(action)
+        self._record()
+        return out
+
+    def close(self) -> None:
+        self.writer.close()
+        super().close()
 
 
 class VideoRecorderCallback(BaseCallback):
