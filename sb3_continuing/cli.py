@@ -79,3 +79,37 @@ def wants_verbose(argv: Sequence[str] | None) -> bool:
     """Whether ``--verbose`` is among the arguments (checked before parsing)."""
     args = sys.argv[1:] if argv is None else argv
     return "--verbose" in args
+
+
+def script_command(script: str, module: str | None = None) -> str:
+    """How to run a console script of this Python's environment from the current folder.
+
+    ``make demo`` installs into ``.venv`` without activating it, so a bare ``tensorboard`` is
+    not on ``PATH``: the printed command names the script beside ``sys.executable``
+    (``.venv/bin/tensorboard`` when that is below the current folder, else its absolute path),
+    or, if there is no such script, ``<python> -m module``.
+
+    >>> script_command("surely-no-such-script-sb3c", "http.server").endswith("-m http.server")
+    True
+
+    :param script: the console script's name, e.g. ``"tensorboard"``.
+    :param module: the module that ``python -m`` runs instead, if the script is missing
+        (default: ``script``).
+    """
+    import os
+    import shlex
+    from pathlib import Path
+
+    python = Path(sys.executable)
+    found = python.with_name(script + (".exe" if os.name == "nt" else ""))
+
+    def shown(path: Path) -> str:
+        absolute = path.absolute()
+        try:
+            return shlex.quote(str(absolute.relative_to(Path.cwd())))
+        except ValueError:  # not below the current folder
+            return shlex.quote(str(absolute))
+
+    if found.is_file():
+        return shown(found)
+    return f"{shown(python)} -m {module or script}"

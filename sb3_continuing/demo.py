@@ -1,7 +1,9 @@
 """``make demo``: a short CPU run of ContinuingSAC on ContinuingReacher-noreset.
 
 Trains for a few thousand steps with a progress bar, writes TensorBoard logs and a results file
-(``progress.csv``) under ``runs/``, saves the model, and prints where everything is.
+(``progress.csv``) under ``runs/``, saves the model, and prints where everything is, with a
+TensorBoard command that works without an activated environment (``.venv/bin/tensorboard``
+after ``make demo``).
 
     python -m sb3_continuing.demo [--steps N] [--log-dir runs]
 """
@@ -10,12 +12,14 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 import time
 
 import torch as th
 
 from sb3_continuing import ContinuingSAC, make_env
+from sb3_continuing.cli import script_command
 
 TASK = "ContinuingReacher-noreset"
 
@@ -44,14 +48,17 @@ def main(argv: list[str] | None = None) -> int:
     model.learn(args.steps, progress_bar=True, tb_log_name="demo_ContinuingReacher-noreset")
     run_dir = model.logger.get_dir() or args.log_dir
     model.save(os.path.join(run_dir, "model.zip"))
+    model.logger.close()  # progress.csv and the TensorBoard file complete on disk
     print(
         f"\nTrained ContinuingSAC on {TASK} for {args.steps} steps in {time.time() - start:.0f} s."
     )
     print(f"  average reward of the run: {model.online_average_reward:.3f}   R̄ = {model.r_bar:.4f}")
     print(f"  results file:  {os.path.join(run_dir, 'progress.csv')}")
     print(f"  model:         {os.path.join(run_dir, 'model.zip')}")
+    tensorboard = script_command("tensorboard", "tensorboard.main")
     print(
-        f"  TensorBoard:   tensorboard --logdir {args.log_dir}   (then open http://localhost:6006)"
+        f"  TensorBoard:   {tensorboard} --logdir {shlex.quote(args.log_dir)}   "
+        "(then open http://localhost:6006)"
     )
     return 0
 
