@@ -8,6 +8,8 @@ exclude_docs: |
   _ext/
 theme:
   name: material
+  # System fonts: the default (Roboto) comes from Google Fonts, and the site must work offline.
+  font: false
   features:
     - content.code.copy
     - navigation.sections
@@ -18,13 +20,15 @@ markdown_extensions:
   - tables
   - toc:
       permalink: true
+  # $…$ and $$…$$ become arithmatex spans and divs, rendered to MathML at build time by
+  # docs/_ext/offline.py (no MathJax, no CDN).
   - pymdownx.arithmatex:
       generic: true
   - pymdownx.details
   - pymdownx.highlight
   - pymdownx.superfences
-extra_javascript:
-  - https://unpkg.com/mathjax@3/es5/tex-mml-chtml.js
+extra_css:
+  - css/math.css
 plugins:
   - search
   - mkdocstrings:
@@ -43,6 +47,7 @@ plugins:
             merge_init_into_class: true
 hooks:
   - docs/_ext/hooks.py
+  - docs/_ext/offline.py
 nav:
   - Home: index.md
   - Getting started: getting_started.md

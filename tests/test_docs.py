@@ -277,6 +277,10 @@ def check_command(argv: list[str]) -> None:
         _check_argparse(rest[0], rest[1:], lambda: _run_script(script))
         return
     venv_bin = Path(sys.executable).parent
+    if exe.startswith(".venv/bin/"):  # `make install`'s environment: this one's scripts
+        exe = exe.removeprefix(".venv/bin/")
+        assert (venv_bin / exe).exists(), f"{exe} is not installed in this environment"
+        return
     assert (venv_bin / exe).exists() or shutil.which(exe), f"{exe} is not installed"
 
 
@@ -288,6 +292,9 @@ def test_check_command_catches_a_bad_flag() -> None:
         check_command(["make", "no-such-target"])
     with pytest.raises(AssertionError, match="not installed"):
         check_command(["surely-not-a-tool-sb3c"])
+    check_command([".venv/bin/tensorboard", "--logdir", "runs"])
+    with pytest.raises(AssertionError, match="not installed in this environment"):
+        check_command([".venv/bin/surely-not-a-tool-sb3c"])
     with pytest.raises(AssertionError, match="no module"):
         check_command(["python", "-m", "sb3_continuing.no_such_module"])
 
@@ -332,13 +339,17 @@ def _nav_files(nav: Any) -> list[str]:
     return []
 
 
-def test_every_page_is_in_the_nav_and_every_nav_entry_exists() -> None:
+def _mkdocs_config() -> Any:
     class Loader(yaml.SafeLoader):
         pass
 
     # mkdocs.yml may use python-specific tags (e.g. !!python/name for pymdownx); ignore them.
     Loader.add_multi_constructor("tag:yaml.org,2002:python/", lambda *_: None)
-    config = yaml.load((ROOT / "mkdocs.yml").read_text(), Loader=Loader)
+    return yaml.load((ROOT / "mkdocs.yml").read_text(), Loader=Loader)
+
+
+def test_every_page_is_in_the_nav_and_every_nav_entry_exists() -> None:
+    config = _mkdocs_config()
     in_nav = set(_nav_files(config["nav"]))
     on_disk = {str(p.relative_to(DOCS)) for p in PAGES if "_ext" not in p.parts}
     assert on_disk - in_nav == set(), "pages missing from mkdocs.yml nav"
@@ -454,6 +465,64 @@ def test_hooks_generate_tables_and_api_sections(monkeypatch: pytest.MonkeyPatch)
     assert api.index("::: wrappers.registry") < api.index("::: wrappers.list")
     with pytest.raises(ValueError, match="unknown generated part"):
         hooks.on_page_markdown("<!-- generated: nothing -->\n")
+
+
+# ------------------------------------------------------------------------ offline site
+def _offline() -> Any:
+    sys.path.insert(0, str(DOCS / "_ext"))
+    try:
+        return importlib.import_module("offline")
+    finally:
+        sys.path.pop(0)
+
+
+def test_equations_are_mathml_at_build_time() -> None:
+    offline = _offline()
+    page = (
+        '<p>R̄ <span class="arithmatex">\\(\\bar R_{t+1}\\)</span> and</p>\n'
+        '<div class="arithmatex">\\[\nx &lt; y\n\\]</div>'
+    )
+    out = offline.render_math(page, where="x.md")
+    assert "\\(" not in out
+    assert "\\[" not in out
+    assert out.count("<math") == 2
+    mathml = '<math xmlns="http://www.w3.org/1998/Math/MathML"'
+    assert f'<span class="arithmatex">{mathml} display="inline">' in out
+    assert 'display="block"><mrow><mi>x</mi><mo>&#x0003C;</mo><mi>y</mi>' in out  # &lt; read as <
+    assert "&#x000AF;" in out  # the bar of R̄
+    with pytest.raises(ValueError, match=r"x\.md: cannot render the formula '\\\\frac\{'"):
+        offline.render_math('<span class="arithmatex">\\(\\frac{\\)</span>', where="x.md")
+    with pytest.raises(ValueError, match=r"does not know \\nosuchcommand"):
+        offline.render_math('<span class="arithmatex">\\(\\nosuchcommand x\\)</span>', where="x.md")
+
+
+def test_the_site_loads_nothing_from_the_network() -> None:
+    offline = _offline()
+    page = (
+        '<script src="https://unpkg.com/mathjax@3/es5/tex-mml-chtml.js"></script>'
+        '<link rel="preconnect" href="https://fonts.gstatic.com" crossorigin>'
+        '<link rel="stylesheet" href="//cdn.example.org/x.css">'
+        '<img src="http://example.org/a.png">'
+        '<a href="https://optuna.org/">a link is fine</a>'
+        '<script src="../assets/javascripts/bundle.js"></script>'
+    )
+    assert offline.external_loads(page) == [
+        "https://unpkg.com/mathjax@3/es5/tex-mml-chtml.js",
+        "https://fonts.gstatic.com",
+        "//cdn.example.org/x.css",
+        "http://example.org/a.png",
+    ]
+    assert offline.external_loads("@import url('https://fonts.googleapis.com/css');") == [
+        "https://fonts.googleapis.com/css"
+    ]
+    # the configuration: no script from a CDN, system fonts instead of Google Fonts, the hook on
+    config = _mkdocs_config()
+    assert not [u for u in config.get("extra_javascript", []) if "//" in str(u)]
+    assert config["theme"]["font"] is False
+    assert "docs/_ext/offline.py" in config["hooks"]
+    for css in config.get("extra_css", []):
+        assert (DOCS / css).is_file()
+        assert offline.external_loads((DOCS / css).read_text()) == []
 
 
 # ------------------------------------------------------------------------ docstring examples
