@@ -11,12 +11,14 @@ are grouped into settings by ``config.yml`` (``extra.label``, else ``extra.setti
 algorithm and task), or by the parent folder's name for folders without a config.
 
 - ``curves`` (the paper's learning-curve style): the runs of a setting sorted by their
-  whole-run average; the median run thick, the first and last runs thin, one colour per setting.
+  whole-run average; the median run thick, the first and last runs thin, one colour per setting
+  (the title says what the lines are: with one run per setting, just that).
 - ``sensitivity``: whole-run average against a swept value (``--x``, a switch or
   hyper-parameter of ``config.yml``), mean over runs with standard-error bars, one line per
   setting (``--group-by`` splits further, e.g. one line per σ̃).
-- ``iqm``: rliable's interquartile mean of the whole-run averages per setting, with
-  stratified-bootstrap 95% confidence intervals.
+- ``iqm``: rliable's interquartile mean of the whole-run averages per setting (a dot), with
+  stratified-bootstrap 95% confidence intervals (a bar; a setting of one run has none and its
+  label says so).
 """
 
 from __future__ import annotations
@@ -145,17 +147,32 @@ def sorted_by_average(runs: Sequence[Run], metric: str) -> list[Run]:
     )
 
 
+def curves_title(groups: dict[str, list[Run]]) -> str:
+    """What the thick and thin lines of :func:`plot_curves` are, for these group sizes."""
+    sizes = [len(group) for group in groups.values()]
+    if max(sizes) == 1:
+        return "one run" if len(sizes) == 1 else "one run per setting"
+    if max(sizes) == 2:
+        return "thick: the lower of the two runs (by whole-run average); thin: the other"
+    return "median run thick; first and last runs (by whole-run average) thin"
+
+
 def plot_curves(runs: Sequence[Run], metric: str, out: Path, title: str = "") -> Path:
-    """The paper's curves: per setting, median run thick, first and last runs thin."""
+    """The paper's curves: per setting, median run thick, first and last runs thin.
+
+    The title says what the lines are: with one run per setting there is no median to pick.
+    """
     _check_metric(runs, metric)
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for i, (setting, group) in enumerate(group_runs(runs).items()):
+    groups = group_runs(runs)
+    for i, (setting, group) in enumerate(groups.items()):
         color = colors[i % len(colors)]
         ordered = sorted_by_average(group, metric)
         median = ordered[(len(ordered) - 1) // 2]  # the 5th of 10, as in the paper
         steps, values = median.series(metric)
-        ax.plot(steps, values, color=color, linewidth=2.2, label=f"{setting} (n={len(group)})")
+        label = setting if len(group) == 1 else f"{setting} (n={len(group)})"
+        ax.plot(steps, values, color=color, linewidth=2.2, label=label)
         for thin in {id(ordered[0]): ordered[0], id(ordered[-1]): ordered[-1]}.values():
             if thin is median:
                 continue
@@ -163,10 +180,9 @@ def plot_curves(runs: Sequence[Run], metric: str, out: Path, title: str = "") ->
             ax.plot(steps, values, color=color, linewidth=0.7, alpha=0.8)
     ax.set_xlabel("time step")
     ax.set_ylabel(metric_label(metric))
-    ax.set_title(title or "median run thick; first and last runs (by whole-run average) thin")
+    ax.set_title(title or curves_title(groups), fontsize=10)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out
@@ -256,22 +272,41 @@ def iqm_scores(
 
 
 def plot_iqm(runs: Sequence[Run], metric: str, out: Path, reps: int = 2000) -> Path:
-    """rliable's interquartile mean per setting with 95% bootstrap confidence intervals."""
+    """rliable's interquartile mean per setting with 95% bootstrap confidence intervals.
+
+    Each setting is a black mark at its IQM on a bar that spans its interval; a setting of a
+    single run (no interval to bootstrap) keeps its mark and says so. The x range always leaves
+    a margin around every interval, and the title is the figure's, above long setting names.
+    """
     _check_metric(runs, metric)
     estimates = iqm_scores(runs, metric, reps=reps)
+    counts = {setting: len(group) for setting, group in group_runs(runs).items()}
     names = list(estimates)
-    fig, ax = plt.subplots(figsize=(6.4, 0.6 * len(names) + 1.6))
+    fig, ax = plt.subplots(figsize=(6.4, 0.6 * len(names) + 1.8), layout="constrained")
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    lows = [estimates[name][1] for name in names]
+    highs = [estimates[name][2] for name in names]
+    span = max(highs) - min(lows) or max(abs(max(highs)), 1.0)
     for i, name in enumerate(names):
         iqm, low, high = estimates[name]
         color = colors[i % len(colors)]
-        ax.barh(i, high - low, left=low, height=0.6, color=color, alpha=0.6, label=name)
+        if high > low:
+            ax.barh(i, high - low, left=low, height=0.6, color=color, alpha=0.6)
         ax.plot([iqm, iqm], [i - 0.3, i + 0.3], color="black", linewidth=2)
-    ax.set_yticks(range(len(names)), names)
+        ax.plot([iqm], [i], marker="o", color=color, markeredgecolor="black", markersize=6)
+    ax.set_xlim(min(lows) - 0.15 * span, max(highs) + 0.15 * span)
+    ax.set_ylim(-0.6, len(names) - 0.4)
+    labels = [
+        f"{name} (n={counts[name]}{', no interval' if counts[name] == 1 else ''})" for name in names
+    ]
+    ax.set_yticks(range(len(names)), labels)
     ax.set_xlabel(f"IQM of whole-run {metric_label(metric)}")
-    ax.set_title("interquartile mean; bars: 95% stratified-bootstrap CI")
-    ax.legend(fontsize=8, loc="best")
-    fig.tight_layout()
+    ax.grid(axis="x", alpha=0.3)
+    fig.suptitle("interquartile mean (dot); bars: 95% stratified-bootstrap CI", fontsize=10)
+    # long setting names take their own width: the axes keep theirs, nothing is cut off
+    fig.canvas.draw()
+    label_width = max(t.get_window_extent().width for t in ax.get_yticklabels()) / fig.dpi
+    fig.set_size_inches(max(6.4, label_width + 4.4), fig.get_size_inches()[1])
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 import pytest
 import yaml
 
+from sb3_continuing import plot
 from sb3_continuing.config import load_run_config
 from sb3_continuing.plot import iqm_scores, load_run, main, sorted_by_average
 from sb3_continuing.train import run_experiment
@@ -118,3 +120,77 @@ def test_sensitivity_and_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture
     assert "no run logged 'continuing/nope'" in err
     assert main([str(tmp_path / "missing"), "--out", str(out)]) == 2
     assert "has no progress.csv" in capsys.readouterr().err
+
+
+def _kept_figures(monkeypatch: pytest.MonkeyPatch) -> list:
+    """The figures the plot functions would close after saving, kept open for inspection."""
+    figures: list = []
+    monkeypatch.setattr(plot.plt, "close", lambda fig=None: figures.append(fig))
+    return figures
+
+
+def _assert_texts_inside(fig: Any) -> None:
+    """Everything drawn (titles, labels, tick labels) lies inside the figure: nothing is cut."""
+    fig.canvas.draw()
+    drawn = fig.get_tightbbox(fig.canvas.get_renderer())  # inches
+    width, height = fig.get_size_inches()
+    assert drawn.x0 >= -0.01, f"cut off on the left ({drawn})"
+    assert drawn.y0 >= -0.01, f"cut off at the bottom ({drawn})"
+    assert drawn.x1 <= width + 0.01, f"cut off on the right ({drawn}, width {width})"
+    assert drawn.y1 <= height + 0.01, f"cut off at the top ({drawn}, height {height})"
+
+
+LONG = "alpha_toggle_ln, critic layer norm, ContinuingReacher-noreset"
+
+
+@pytest.mark.parametrize("seeds", [1, 3])
+def test_iqm_figure_shows_every_setting_and_cuts_off_no_text(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, seeds: int
+) -> None:
+    runs = [
+        load_run(_fake_run(tmp_path / f"{name[:5]}{k}", [base + k, base + 2 * k], name))
+        for name, base in ((LONG, 1.0), ("plain", 0.5))
+        for k in range(seeds)
+    ]
+    figures = _kept_figures(monkeypatch)
+    plot.plot_iqm(runs, "continuing/avg_reward", tmp_path / "iqm.png", reps=200)
+    (fig,) = figures
+    _assert_texts_inside(fig)
+    ax = fig.axes[0]
+    low_x, high_x = ax.get_xlim()
+    margin = 0.05 * (high_x - low_x)
+    estimates = plot.iqm_scores(runs, "continuing/avg_reward", reps=200)
+    for iqm, low, high in estimates.values():  # every interval well inside the axes
+        assert low_x + margin < low <= iqm <= high < high_x - margin
+        dots = [
+            line
+            for line in ax.get_lines()
+            if line.get_marker() == "o" and list(line.get_xdata()) == [iqm]
+        ]
+        assert len(dots) == 1  # a mark at the IQM, visible even when the interval is empty
+    labels = [t.get_text() for t in ax.get_yticklabels()]
+    if seeds == 1:
+        assert labels == [f"{LONG} (n=1, no interval)", "plain (n=1, no interval)"]
+        assert not ax.patches
+    else:
+        assert labels == [f"{LONG} (n=3)", "plain (n=3)"]
+        assert [p.get_width() > 0 for p in ax.patches] == [True, True]
+
+
+def test_curves_title_says_what_the_lines_are(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    one = [load_run(_fake_run(tmp_path / "a0", [1.0, 2.0], LONG))]
+    two = [*one, load_run(_fake_run(tmp_path / "b0", [0.0, 1.0], "plain"))]
+    three = [load_run(_fake_run(tmp_path / f"c{k}", [float(k)], "s")) for k in range(3)]
+    figures = _kept_figures(monkeypatch)
+    for runs in (one, two, three):
+        plot.plot_curves(runs, "continuing/avg_reward", tmp_path / "curves.png")
+    titles = [fig.axes[0].get_title() for fig in figures]
+    assert titles == [
+        "one run",
+        "one run per setting",
+        "median run thick; first and last runs (by whole-run average) thin",
+    ]
+    _assert_texts_inside(figures[0])
+    assert [line.get_label() for line in figures[0].axes[0].get_lines()] == [LONG]
