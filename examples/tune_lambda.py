@@ -22,6 +22,7 @@ import optuna
 import torch as th
 
 from sb3_continuing.config import load_run_config
+from sb3_continuing.sweep import dashboard_command, label_objective
 from sb3_continuing.train import run_experiment
 
 LAMBDA_RANGE = (1e-6, 0.1)  # the paper's range of λ
@@ -81,8 +82,9 @@ def main(argv: list[str] | None = None) -> int:
         pruner=optuna.pruners.MedianPruner(n_startup_trials=2),
         load_if_exists=True,
     )
+    label_objective(study)  # "avg_reward" in optuna-dashboard, not "Objective 0"
     if args.storage:
-        print(f"watch it with: optuna-dashboard {args.storage}")
+        print(f"watch it with: {dashboard_command(args.storage)}")
     study.optimize(
         objective_for(args.env, args.steps, args.seed, args.log_dir), n_trials=args.trials
     )

@@ -17,13 +17,27 @@ Storage
 - default: a local SQLite file ``{log_dir}/sweep.db`` (``--storage sqlite:///path.db``);
 - ``--storage journal:PATH`` (or a path ending in ``.log``): Optuna's JournalStorage file (no
   heartbeat there, so a dead worker's trial is not retried);
-- ``--storage postgresql://user:password@host:5432/db``: one server shared by many machines.
+- ``--storage postgresql://user@host:5432/db``: one server shared by many machines; libpq takes
+  the password from ``PGPASSWORD``, ``~/.pgpass`` (or ``PGPASSFILE``) or a ``PGSERVICE`` entry,
+  so it never shows in ``ps``. ``postgresql://user:password@host/db`` works too.
 
 ``--n-jobs K`` starts K worker *processes* on this machine (not threads: one torch thread each).
 
 ``--settings PATTERN [PATTERN ...]`` runs only the settings whose names match one of the
 shell-style patterns (``fnmatch``), e.g. ``--settings 'reacher_*'``; the default study name
 then ends in ``-only-{patterns}`` so it does not clash with the full grid's study.
+
+Interruptions and failures
+--------------------------
+Every run writes checkpoints (``--checkpoint-interval-steps``, default 10000, and on SIGINT /
+SIGTERM). Ctrl-C stops the sweep as it stops ``train``: each worker finishes its step, writes a
+checkpoint and stops; the command prints what is left and exits with status 130 (no
+traceback). The *same command* run again finishes what is unfinished: an interrupted run
+resumes from its checkpoint; a point whose run raised is retried from the start, up to
+``--max-retries`` (default 1) times per run of the command, and what is still left is printed
+at the end (``left: setting=... seed=... failed: <error>``) and retried by the next run.
+Every finished trial prints a line (setting, seed, ``avg_reward``, time, host, how many are
+left), with a progress bar on a terminal. The lifecycle is :mod:`sb3_continuing.trials`.
 
 Many machines
 -------------
@@ -33,50 +47,69 @@ machine (each with as many ``--n-jobs`` as it has cores to spare)::
     # once, on the server (Debian): see .ci/postgres.sh for a loopback set-up
     sudo -u postgres psql -c "CREATE USER sb3c WITH PASSWORD 'sb3c'"
     sudo -u postgres psql -c "CREATE DATABASE sb3c OWNER sb3c"
-    # on every machine, with the repository installed and a shared (or per-machine) --log-dir
+    # on every machine: the password in ~/.pgpass (host:port:db:user:password), not the command
+    echo 'db-host:5432:sb3c:sb3c:sb3c' >> ~/.pgpass && chmod 600 ~/.pgpass
     python -m sb3_continuing.sweep -conf zoo_configs/experiments/combined_final.yml \\
-        --budget paper --storage postgresql://sb3c:sb3c@db-host:5432/sb3c --n-jobs 4
-    # anywhere: watch the study
-    optuna-dashboard postgresql://sb3c:sb3c@db-host:5432/sb3c
+        --budget paper --storage postgresql://sb3c@db-host:5432/sb3c --n-jobs 4
+    # anywhere: watch the study (the sweep prints this command)
+    optuna-dashboard postgresql+psycopg2://sb3c@db-host:5432/sb3c
 
 Workers take grid points in trial-number order, so every point is run once however many
 workers start at once. Each running trial beats a heartbeat (``--heartbeat-interval``); a
 worker that dies (power loss, SIGKILL) stops beating, and after ``--grace-period`` seconds the
-next worker that looks marks the trial failed and a retry callback
-(:class:`optuna.storages.RetryHeartbeatStaleTrialCallback`, the successor of
-``RetryFailedTrialCallback``) queues it again, up to ``--max-retry`` times; the retry reruns
-that point from the start in the same run folder. A worker leaves when every point is
-complete; the study is complete when the last one does. Run folders are written by the machine
-that ran the trial: give every machine the same network ``--log-dir``, or collect the folders
-afterwards (each trial's ``run_dir`` and ``hostname`` are stored as trial user attributes).
+next worker that looks marks the trial failed and queues it again
+(:class:`sb3_continuing.trials.RetryStale`, counted against ``--max-retries``); the retry
+resumes that point from its newest checkpoint in the same run folder. A worker whose host lost
+the network pauses its run (it cannot confirm that the trial is still its own: a lease,
+:class:`sb3_continuing.trials.TrialLease`); when the network returns it goes on, or, if
+another worker took the trial over meanwhile, stops it without writing to the run folder. A
+worker leaves when every point is complete; the study is complete when the last one does. Run
+folders are written by the machine that ran the trial: give every machine the same network
+``--log-dir``, or collect the folders afterwards (each trial's ``run_dir`` and ``hostname`` are
+stored as trial user attributes).
 """
 
 from __future__ import annotations
 
+import contextlib
 import fnmatch
+import importlib.util
 import multiprocessing
 import os
 import re
 import shutil
-import socket
 import sys
 import time
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import optuna
 from optuna.storages import BaseStorage, RDBStorage
+from optuna.trial import FrozenTrial, TrialState
 
 from sb3_continuing.cli import ArgumentParser, run_main, wants_verbose
 from sb3_continuing.config import BUDGETS, Experiment, load_experiment
+from sb3_continuing.trials import (
+    Reporter,
+    RetryStale,
+    TrialInterrupted,
+    resume_folder,
+    revive,
+    run_trial,
+)
 
 PROG = "python -m sb3_continuing.sweep"
 DEFAULT_HEARTBEAT_S = 10
 DEFAULT_GRACE_S = 60
-DEFAULT_MAX_RETRY = 3
+#: Retries of a point that failed (an error, or a worker that stopped beating), per command.
+DEFAULT_MAX_RETRIES = 1
+#: Steps between the checkpoints of a trial's run (as the training command).
+DEFAULT_CHECKPOINT_INTERVAL = 10_000
+#: The objective's name in the study (``optuna-dashboard`` shows it instead of "Objective 0").
+METRIC_NAME = "avg_reward"
 
 
 # --------------------------------------------------------------------------------- storage
@@ -105,14 +138,15 @@ def make_storage(
     url: str,
     heartbeat_interval: int | None = DEFAULT_HEARTBEAT_S,
     grace_period: int | None = DEFAULT_GRACE_S,
-    max_retry: int = DEFAULT_MAX_RETRY,
+    max_retries: int = DEFAULT_MAX_RETRIES,
 ) -> BaseStorage:
     """An Optuna storage for ``url``, with heartbeat and retry of dead workers' trials.
 
     :param url: ``sqlite:///file.db``, ``postgresql://...``, ``journal:PATH`` or ``PATH.log``.
     :param heartbeat_interval: seconds between heartbeats of a running trial (None: off).
     :param grace_period: seconds without heartbeat after which a trial counts as dead.
-    :param max_retry: retries of one grid point after its worker died.
+    :param max_retries: retries of one point after its worker stopped beating (the point's
+        newest checkpoint is resumed, :func:`sb3_continuing.trials.RetryStale`).
     :raises ValueError: for a storage that cannot be reached (one line, password masked).
     """
     if is_journal(url):
@@ -133,14 +167,27 @@ def make_storage(
         path.parent.mkdir(parents=True, exist_ok=True)
         engine_kwargs = {"connect_args": {"timeout": 60}}
     elif url.startswith("postgresql"):
-        engine_kwargs = {"pool_pre_ping": True, "connect_args": {"connect_timeout": 10}}
+        # A host that loses the network must notice within a heartbeat, not after TCP's
+        # retransmissions give up (minutes): libpq's connect and send timeouts, keepalives.
+        wait_s = max(2, int(heartbeat_interval or 10))
+        engine_kwargs = {
+            "pool_pre_ping": True,
+            "connect_args": {
+                "connect_timeout": wait_s,
+                "tcp_user_timeout": wait_s * 1000,
+                "keepalives": 1,
+                "keepalives_idle": wait_s,
+                "keepalives_interval": 1,
+                "keepalives_count": 2,
+            },
+        }
     # Optuna marks the heartbeat and its retry callback experimental: the warning is noise on
     # every command line (and would make a one-line error three lines).
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         callback = None
         if heartbeat_interval is not None:
-            callback = optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=max_retry)
+            callback = RetryStale(max_retries)
         try:
             return RDBStorage(
                 url,
@@ -158,9 +205,38 @@ def make_storage(
             ) from None
 
 
+def without_password(url: str) -> str:
+    """``scheme://user@host/db``: the URL with its password left out (libpq then reads it from
+    ``PGPASSWORD``, ``~/.pgpass`` or a ``PGSERVICE`` entry)."""
+    return re.sub(r"(://[^:/@]+):[^@]*@", r"\1@", url)
+
+
 def dashboard_command(url: str) -> str:
-    """The ``optuna-dashboard`` command that watches this storage."""
-    return f"optuna-dashboard {mask_password(normalize_url(url).removeprefix('journal:'))}"
+    """The ``optuna-dashboard`` command that watches this storage, runnable as printed.
+
+    The executable is the one installed beside this Python (``.venv/bin/optuna-dashboard``)
+    unless it is on ``PATH``; a password in the URL is left out, with a note saying where
+    libpq takes it from.
+    """
+    target = normalize_url(url).removeprefix("journal:")
+    bare = without_password(target)
+    exe = "optuna-dashboard"
+    if shutil.which(exe) is None:
+        beside = Path(sys.executable).parent / exe
+        if beside.is_file():
+            exe = str(beside)
+        elif importlib.util.find_spec("optuna_dashboard") is None:
+            return f"pip install optuna-dashboard, then: {exe} {bare}"
+    note = "  (password left out: libpq reads PGPASSWORD or ~/.pgpass)" if bare != target else ""
+    return f"{exe} {bare}{note}"
+
+
+def label_objective(study: optuna.Study) -> None:
+    """Name the study's objective :data:`METRIC_NAME` (once; Optuna calls it experimental)."""
+    if study.metric_names is None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            study.set_metric_names([METRIC_NAME])
 
 
 # ------------------------------------------------------------------------------ the grid
@@ -175,9 +251,10 @@ class SweepSpec:
     log_dir: str
     heartbeat_interval: int | None = DEFAULT_HEARTBEAT_S
     grace_period: int | None = DEFAULT_GRACE_S
-    max_retry: int = DEFAULT_MAX_RETRY
+    max_retries: int = DEFAULT_MAX_RETRIES
     poll_s: float = 1.0
     settings: tuple[str, ...] = ()
+    checkpoint_interval_steps: int = DEFAULT_CHECKPOINT_INTERVAL
 
 
 def select_settings(exp: Experiment, patterns: Sequence[str]) -> Experiment:
@@ -217,13 +294,24 @@ def run_dir_of(log_dir: str | Path, setting: str, seed: int) -> Path:
     return Path(log_dir) / setting / f"seed_{seed}"
 
 
+class _GridSampler(optuna.samplers.GridSampler):
+    """Optuna's grid sampler without its ``study.stop()`` after the last point: trials are
+    told outside ``study.optimize`` here (:func:`sb3_continuing.trials.run_trial`), and the
+    workers stop on the grid's status."""
+
+    def after_trial(self, *args: Any, **kwargs: Any) -> None:
+        pass
+
+
 def _sampler(exp: Experiment) -> optuna.samplers.GridSampler:
-    return optuna.samplers.GridSampler(search_space(exp), seed=0)
+    return _GridSampler(search_space(exp), seed=0)
 
 
 def create_sweep_study(spec: SweepSpec, exp: Experiment) -> optuna.Study:
     """Create (or load, if the grid matches) the study of a sweep."""
-    storage = make_storage(spec.storage, spec.heartbeat_interval, spec.grace_period, spec.max_retry)
+    storage = make_storage(
+        spec.storage, spec.heartbeat_interval, spec.grace_period, spec.max_retries
+    )
     study = optuna.create_study(
         storage=storage,
         study_name=spec.study_name,
@@ -231,6 +319,7 @@ def create_sweep_study(spec: SweepSpec, exp: Experiment) -> optuna.Study:
         direction="maximize",
         load_if_exists=True,
     )
+    label_objective(study)
     grid = [list(p) for p in exp.grid()]
     existing = study.user_attrs.get("grid")
     if existing is None:
@@ -246,16 +335,42 @@ def create_sweep_study(spec: SweepSpec, exp: Experiment) -> optuna.Study:
     return study
 
 
+PointKey = tuple[str, int]
+
+
+def point_of(trial: FrozenTrial) -> PointKey | None:
+    """A trial's grid point ``(setting, seed)`` (None before it was given one)."""
+    if "setting" not in trial.params:
+        return None
+    return str(trial.params["setting"]), int(trial.params["seed"])
+
+
 @dataclass
 class GridStatus:
-    """Where a sweep stands: points complete, trials waiting / running, failures."""
+    """Where a sweep stands.
+
+    :param n_points: grid points.
+    :param complete: the points that completed.
+    :param n_trials: trials in the study (attempts, retries and skipped duplicates).
+    :param waiting: trials queued (retries and resumes).
+    :param running: trials running (here or on other machines, or dead and not yet noticed).
+    :param failed: failed attempts (errors and dead workers; interruptions not counted).
+    :param unstarted: points never handed out.
+    :param left: points with no trial pending that did not complete, with the last reason.
+    :param interrupted: queued resumes of interrupted trials.
+    """
 
     n_points: int
-    complete: set[tuple[str, int]]
+    complete: set[PointKey]
     n_trials: int
     waiting: int
     running: int
     failed: int
+    unstarted: int = 0
+    left: dict[PointKey, str] = field(default_factory=dict)
+    interrupted: int = 0
+    #: set by :func:`run_sweep` when Ctrl-C / SIGTERM stopped it.
+    stopped: bool = False
 
     @property
     def done(self) -> bool:
@@ -263,77 +378,158 @@ class GridStatus:
 
 
 def grid_status(study: optuna.Study, n_points: int) -> GridStatus:
-    """Count the study's trials by state; ``complete`` holds the finished grid points."""
+    """Count the study's trials by state and grid point."""
     trials = study.get_trials(deepcopy=False)
-    states = optuna.trial.TrialState
-    complete = {
-        (str(t.params["setting"]), int(t.params["seed"]))
-        for t in trials
-        if t.state == states.COMPLETE and "setting" in t.params
+    complete: set[PointKey] = set()
+    busy: set[PointKey] = set()
+    last: dict[PointKey, FrozenTrial] = {}
+    started: set[int] = set()
+    for t in trials:
+        if isinstance(t.system_attrs.get("grid_id"), int):
+            started.add(t.system_attrs["grid_id"])
+        key = point_of(t)
+        if key is None or "skipped" in t.user_attrs:
+            continue
+        if t.state == TrialState.COMPLETE:
+            complete.add(key)
+        elif t.state in (TrialState.WAITING, TrialState.RUNNING):
+            busy.add(key)
+        if key not in last or t.number > last[key].number:
+            last[key] = t
+    left = {
+        key: t.user_attrs.get("error", "its worker stopped beating")
+        for key, t in last.items()
+        if key not in complete and key not in busy and t.state == TrialState.FAIL
     }
     return GridStatus(
         n_points=n_points,
         complete=complete,
         n_trials=len(trials),
-        waiting=sum(t.state == states.WAITING for t in trials),
-        running=sum(t.state == states.RUNNING for t in trials),
-        failed=sum(t.state == states.FAIL for t in trials),
+        waiting=sum(t.state == TrialState.WAITING for t in trials),
+        running=sum(t.state == TrialState.RUNNING for t in trials),
+        failed=sum(
+            t.state == TrialState.FAIL and "interrupted" not in t.user_attrs for t in trials
+        ),
+        unstarted=len(set(range(n_points)) - started),
+        left=left,
+        interrupted=sum(
+            t.state == TrialState.WAITING and t.user_attrs.get("retry_reason") == "interrupted"
+            for t in trials
+        ),
     )
 
 
-def _objective(spec: SweepSpec, exp: Experiment) -> Any:
-    from sb3_continuing.train import run_experiment
+def run_point(spec: SweepSpec, exp: Experiment, trial: optuna.Trial, callbacks: list[Any]) -> float:
+    """Train the grid point that ``trial`` holds into its run folder; its online average reward.
 
-    names = [s.name for s in exp.settings]
-    n_points = len(exp.grid())
-
-    def objective(trial: optuna.Trial) -> float:
-        setting = str(trial.suggest_categorical("setting", names))
-        seed = int(trial.suggest_categorical("seed", list(exp.seeds)))
-        me = [t for t in trial.study.get_trials(deepcopy=False) if t.number == trial.number]
-        is_retry = bool(me) and "failed_trial" in me[0].system_attrs
-        if trial.number >= n_points and not is_retry:
-            # Two workers created a trial at once after the grid was handed out: the grid
-            # sampler gave this one a point that another trial owns. Skip it, run nothing.
-            trial.set_user_attr("skipped", "grid point already taken by an earlier trial")
-            raise optuna.TrialPruned("duplicate grid point")
-        folder = run_dir_of(spec.log_dir, setting, seed)
-        if folder.exists():  # a retry: start the point again from scratch
-            shutil.rmtree(folder)
-        trial.set_user_attr("run_dir", str(folder))
-        trial.set_user_attr("hostname", socket.gethostname())
-        config = exp.run_config(setting, seed)
-        result = run_experiment(config, run_dir=folder)
-        trial.set_user_attr("num_timesteps", result.num_timesteps)
-        return result.online_average_reward
-
-    return objective
-
-
-def work(spec: SweepSpec) -> GridStatus:
-    """One worker: take trials until every grid point is complete (or nothing is left to do).
+    A retry of an interrupted or dead worker's trial continues the run from the folder's newest
+    checkpoint (same config); any other trial starts the folder afresh. A trial whose point
+    another trial completed or runs (a lower-numbered one) is skipped (pruned, ``skipped``).
 
     :param spec: the sweep.
+    :param exp: its experiment.
+    :param trial: the trial (its ``setting`` and ``seed`` are suggested here).
+    :param callbacks: callbacks for the run (the trial's lease).
+    :raises TrialInterrupted: when SIGINT / SIGTERM stopped the run after a checkpoint.
+    """
+    from sb3_continuing.train import run_experiment
+
+    setting = str(trial.suggest_categorical("setting", [s.name for s in exp.settings]))
+    seed = int(trial.suggest_categorical("seed", list(exp.seeds)))
+    for other in trial.study.get_trials(deepcopy=False):
+        if other.number == trial.number or point_of(other) != (setting, seed):
+            continue
+        if other.state == TrialState.COMPLETE or (
+            other.state == TrialState.RUNNING and other.number < trial.number
+        ):
+            trial.set_user_attr("skipped", f"grid point taken by trial {other.number}")
+            raise optuna.TrialPruned("duplicate grid point")
+    folder = run_dir_of(spec.log_dir, setting, seed)
+    trial.set_user_attr("run_dir", str(folder))
+    config = exp.run_config(setting, seed)
+    wanted = bool(trial.user_attrs.get("resume"))
+    resume = resume_folder(folder, config, wanted, lock_timeout=2.0 * (spec.grace_period or 60))
+    if resume is None and folder.exists():
+        shutil.rmtree(folder)
+    result = run_experiment(
+        config,
+        run_dir=folder,
+        callbacks=callbacks,
+        checkpoint_interval_steps=spec.checkpoint_interval_steps,
+        resume=resume,
+    )
+    trial.set_user_attr("num_timesteps", result.num_timesteps)
+    if result.interrupted:
+        raise TrialInterrupted(f"{result.interrupted} at step {result.num_timesteps}")
+    return result.online_average_reward
+
+
+def describe_point(trial: FrozenTrial) -> str:
+    """``setting=NAME seed=K`` of a sweep trial."""
+    key = point_of(trial)
+    return f"setting={key[0]} seed={key[1]}" if key else "(no point yet)"
+
+
+def reporter(exp: Experiment) -> Reporter:
+    """The progress lines and bar of a sweep (finished = points complete)."""
+    n_points = len(exp.grid())
+
+    def finished(trials: list[FrozenTrial]) -> int:
+        return len({point_of(t) for t in trials if t.state == TrialState.COMPLETE} - {None})
+
+    return Reporter(n_points, describe_point, finished)
+
+
+def open_study(spec: SweepSpec, exp: Experiment) -> optuna.Study:
+    """Load the sweep's study with this worker's storage (heartbeat, retries of dead workers)."""
+    storage = make_storage(
+        spec.storage, spec.heartbeat_interval, spec.grace_period, spec.max_retries
+    )
+    return optuna.load_study(study_name=spec.study_name, storage=storage, sampler=_sampler(exp))
+
+
+def work(spec: SweepSpec, progress: Reporter | None = None) -> GridStatus:
+    """One worker: run trials until every grid point is complete (or nothing is left to do).
+
+    It stops after a trial that SIGINT / SIGTERM interrupted (the trial is queued to resume).
+
+    :param spec: the sweep.
+    :param progress: print a line per finished trial (the single-process sweep does).
     :return: the final status as this worker saw it.
     """
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     exp = load_sweep_experiment(spec)
-    storage = make_storage(spec.storage, spec.heartbeat_interval, spec.grace_period, spec.max_retry)
-    study = optuna.load_study(study_name=spec.study_name, storage=storage, sampler=_sampler(exp))
-    objective = _objective(spec, exp)
+    study = open_study(spec, exp)
     n_points = len(exp.grid())
+
+    def objective(trial: optuna.Trial, callbacks: list[Any]) -> float:
+        return run_point(spec, exp, trial, callbacks)
+
     while True:
-        optuna.storages.fail_stale_trials(study)  # dead workers' trials -> FAIL -> retried
+        optuna.storages.fail_stale_trials(study)  # dead workers' trials -> FAIL -> queued again
         status = grid_status(study, n_points)
+        if progress is not None:
+            progress.poll(study.get_trials(deepcopy=False))
         if status.done:
             return status
-        if status.waiting or status.n_trials < n_points:
-            study.optimize(objective, n_trials=1, catch=(Exception,))
+        if status.waiting or status.unstarted:
+            outcome = run_trial(
+                study,
+                objective,
+                heartbeat_interval=spec.heartbeat_interval,
+                max_retries=spec.max_retries,
+            )
+            if outcome.state == "lost":
+                print(f"{outcome.message}", file=sys.stderr, flush=True)
+            if outcome.state == "interrupted":
+                if progress is not None:
+                    progress.poll(study.get_trials(deepcopy=False))
+                return grid_status(study, n_points)
         elif status.running:
             time.sleep(spec.poll_s)  # others are running the rest, or died: wait and look again
         else:
-            return status  # the remaining points failed more often than --max-retry
+            return status  # what is left failed more often than --max-retries
 
 
 def _work_in_process(spec: SweepSpec) -> None:
@@ -341,30 +537,64 @@ def _work_in_process(spec: SweepSpec) -> None:
     import torch
 
     torch.set_num_threads(1)
-    work(spec)
+    with contextlib.suppress(KeyboardInterrupt):  # a second Ctrl-C: resumed from a checkpoint
+        work(spec)
 
 
-def run_sweep(spec: SweepSpec, n_jobs: int = 1) -> GridStatus:
-    """Create the study and run ``n_jobs`` worker processes (in this process if 1).
+def run_sweep(spec: SweepSpec, n_jobs: int = 1, progress: bool = False) -> GridStatus:
+    """Create the study, queue again what earlier runs left, run ``n_jobs`` worker processes
+    (in this process if 1).
 
     :param spec: the sweep.
     :param n_jobs: worker processes on this machine.
+    :param progress: print a line per finished trial and a progress bar (on a terminal).
     :return: the study's status after the workers end.
     """
     if n_jobs <= 0:
         raise ValueError(f"--n-jobs must be positive, got {n_jobs}")
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
     exp = load_sweep_experiment(spec)
     study = create_sweep_study(spec, exp)
-    if n_jobs == 1:
-        work(spec)
-    else:
-        ctx = multiprocessing.get_context("spawn")
-        procs = [ctx.Process(target=_work_in_process, args=(spec,)) for _ in range(n_jobs)]
-        for p in procs:
-            p.start()
-        for p in procs:
-            p.join()
-    return grid_status(study, len(exp.grid()))
+    n_points = len(exp.grid())
+    revive(study, point_of, grid_status(study, n_points).complete)
+    report = reporter(exp) if progress else None
+    if report is not None:
+        report.start(study.get_trials(deepcopy=False))
+    stopped = False
+    try:
+        if n_jobs == 1:
+            work(spec, report)
+        else:
+            _run_processes(spec, n_jobs, study, report)
+    except KeyboardInterrupt:  # outside a run (between trials): nothing to checkpoint
+        stopped = True
+    finally:
+        if report is not None:
+            report.poll(study.get_trials(deepcopy=False))
+            report.close()
+    status = grid_status(study, n_points)
+    status.stopped = stopped or (status.interrupted > 0 and not status.done)
+    return status
+
+
+def _run_processes(
+    spec: SweepSpec, n_jobs: int, study: optuna.Study, report: Reporter | None
+) -> None:
+    """Start ``n_jobs`` workers and wait for them (Ctrl-C reaches them too: each checkpoints
+    its run and stops; this process waits for that)."""
+    ctx = multiprocessing.get_context("spawn")
+    procs = [ctx.Process(target=_work_in_process, args=(spec,)) for _ in range(n_jobs)]
+    for p in procs:
+        p.start()
+    while any(p.is_alive() for p in procs):
+        try:
+            time.sleep(spec.poll_s)
+            if report is not None:
+                report.poll(study.get_trials(deepcopy=False))
+        except KeyboardInterrupt:
+            continue  # the workers got it as well: wait until they have checkpointed
+    for p in procs:
+        p.join()
 
 
 # --------------------------------------------------------------------------------- the CLI
@@ -407,7 +637,24 @@ def build_parser() -> ArgumentParser:
         "--heartbeat-interval", dest="heartbeat_interval", type=int, default=DEFAULT_HEARTBEAT_S
     )
     p.add_argument("--grace-period", dest="grace_period", type=int, default=DEFAULT_GRACE_S)
-    p.add_argument("--max-retry", dest="max_retry", type=int, default=DEFAULT_MAX_RETRY)
+    p.add_argument(
+        "--max-retries",
+        "--max-retry",
+        dest="max_retries",
+        type=int,
+        default=DEFAULT_MAX_RETRIES,
+        help="retries of a point that failed (an error, a dead worker), each time the command "
+        f"runs (default {DEFAULT_MAX_RETRIES})",
+    )
+    p.add_argument(
+        "--checkpoint-interval-steps",
+        dest="checkpoint_interval_steps",
+        type=int,
+        default=DEFAULT_CHECKPOINT_INTERVAL,
+        metavar="N",
+        help="checkpoint each run every N steps (0: only on Ctrl-C / SIGTERM); an interrupted "
+        f"or dead worker's run resumes from its newest (default {DEFAULT_CHECKPOINT_INTERVAL})",
+    )
     p.add_argument("--verbose", action="store_true", help="tracebacks for errors")
     return p
 
@@ -421,8 +668,12 @@ def spec_from_args(args: Any) -> SweepSpec:
     storage = args.storage or f"sqlite:///{Path(log_dir).resolve() / 'sweep.db'}"
     if args.heartbeat_interval <= 0 or args.grace_period <= args.heartbeat_interval:
         raise ValueError("need 0 < --heartbeat-interval < --grace-period")
-    if args.max_retry < 0:
-        raise ValueError(f"--max-retry must be >= 0, got {args.max_retry}")
+    if args.max_retries < 0:
+        raise ValueError(f"--max-retries must be >= 0, got {args.max_retries}")
+    if args.checkpoint_interval_steps < 0:
+        raise ValueError(
+            f"--checkpoint-interval-steps must be >= 0, got {args.checkpoint_interval_steps}"
+        )
     return SweepSpec(
         experiment=exp.path,
         budget=args.budget,
@@ -431,10 +682,31 @@ def spec_from_args(args: Any) -> SweepSpec:
         log_dir=log_dir,
         heartbeat_interval=args.heartbeat_interval,
         grace_period=args.grace_period,
-        max_retry=args.max_retry,
+        max_retries=args.max_retries,
+        checkpoint_interval_steps=args.checkpoint_interval_steps,
         poll_s=min(1.0, args.heartbeat_interval),
         settings=patterns,
     )
+
+
+def summary(status: GridStatus) -> list[str]:
+    """The closing lines of a sweep: what is complete and what is left."""
+    lines = [
+        f"{len(status.complete)}/{status.n_points} runs complete, {status.failed} failed "
+        f"attempt(s), {status.running} still running elsewhere"
+    ]
+    if status.interrupted:
+        lines.append(
+            f"interrupted: {status.interrupted} run(s) checkpointed; the same command again "
+            "resumes them"
+        )
+    for (setting, seed), why in sorted(status.left.items()):
+        lines.append(f"left: setting={setting} seed={seed} failed: {why}")
+    if status.left:
+        lines.append("the same command again retries what is left (--max-retries each time)")
+    if status.unstarted and status.stopped:
+        lines.append(f"not started: {status.unstarted} run(s)")
+    return lines
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -450,11 +722,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         print(f"storage: {mask_password(spec.storage)}; runs under {spec.log_dir}")
         print(f"watch it with: {dashboard_command(spec.storage)}", flush=True)
-        status = run_sweep(spec, args.n_jobs)
-        print(
-            f"{len(status.complete)}/{status.n_points} runs complete, {status.failed} failed "
-            f"trial(s), {status.running} still running elsewhere"
-        )
+        status = run_sweep(spec, args.n_jobs, progress=True)
+        for line in summary(status):
+            print(line)
+        if status.stopped:
+            return 130
         return 0 if status.done or status.running else 1
 
     return run_main(PROG, body, wants_verbose(argv))

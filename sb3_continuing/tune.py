@@ -27,14 +27,22 @@ through the experiment switch of the same name in :data:`sb3_continuing.config.S
 With several ``--param`` the grid is their product. ``--n-trials`` defaults to the grid's
 size (grid) or 20 (TPE). Workers are processes (``--n-jobs``); storage, heartbeat and retry
 of dead workers' trials work as in :mod:`sb3_continuing.sweep`. Each trial's run folder is
-``{log_dir}/trial_{number}`` (the training command's layout).
+``{log_dir}/trial_{number}`` (the training command's layout), with checkpoints
+(``--checkpoint-interval-steps``). Ctrl-C stops the study after a checkpoint (exit status 130);
+the same command again resumes the interrupted trial, and retries a failed one
+(``--max-retries``, default 1): a retry keeps the first attempt's run folder and seed
+(:mod:`sb3_continuing.trials`). A line per finished trial shows its values, ``avg_reward``
+(the objective's name in the study and the dashboard) and time.
 """
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
+import shutil
 import sys
+import time
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -43,6 +51,7 @@ from typing import Any
 
 import numpy as np
 import optuna
+from optuna.trial import FrozenTrial, TrialState
 
 from sb3_continuing.cli import ArgumentParser, run_main, wants_verbose
 from sb3_continuing.config import (
@@ -53,13 +62,17 @@ from sb3_continuing.config import (
     switch_kwargs,
 )
 from sb3_continuing.sweep import (
+    DEFAULT_CHECKPOINT_INTERVAL,
     DEFAULT_GRACE_S,
     DEFAULT_HEARTBEAT_S,
-    DEFAULT_MAX_RETRY,
+    DEFAULT_MAX_RETRIES,
+    _GridSampler,
     dashboard_command,
+    label_objective,
     make_storage,
     mask_password,
 )
+from sb3_continuing.trials import Reporter, TrialInterrupted, resume_folder, revive, run_trial
 
 PROG = "python -m sb3_continuing.tune"
 
@@ -123,7 +136,8 @@ class TuneSpec:
     seed: int = 0
     heartbeat_interval: int | None = DEFAULT_HEARTBEAT_S
     grace_period: int | None = DEFAULT_GRACE_S
-    max_retry: int = DEFAULT_MAX_RETRY
+    max_retries: int = DEFAULT_MAX_RETRIES
+    checkpoint_interval_steps: int = DEFAULT_CHECKPOINT_INTERVAL
 
 
 def grid_space(params: Sequence[str]) -> dict[str, list[float]]:
@@ -141,7 +155,7 @@ def default_n_trials(spec: TuneSpec) -> int:
 
 def _sampler(spec: TuneSpec) -> optuna.samplers.BaseSampler:
     if spec.sampler == "grid":
-        return optuna.samplers.GridSampler(grid_space(spec.params), seed=spec.seed)
+        return _GridSampler(grid_space(spec.params), seed=spec.seed)
     return optuna.samplers.TPESampler(seed=spec.seed, n_startup_trials=5)
 
 
@@ -152,9 +166,11 @@ def _pruner(spec: TuneSpec) -> optuna.pruners.BasePruner:
 
 
 def _study(spec: TuneSpec, create: bool) -> optuna.Study:
-    storage = make_storage(spec.storage, spec.heartbeat_interval, spec.grace_period, spec.max_retry)
+    storage = make_storage(
+        spec.storage, spec.heartbeat_interval, spec.grace_period, spec.max_retries
+    )
     if create:
-        return optuna.create_study(
+        study = optuna.create_study(
             storage=storage,
             study_name=spec.study_name,
             sampler=_sampler(spec),
@@ -162,20 +178,33 @@ def _study(spec: TuneSpec, create: bool) -> optuna.Study:
             direction="maximize",
             load_if_exists=True,
         )
+        label_objective(study)
+        return study
     return optuna.load_study(
         study_name=spec.study_name, storage=storage, sampler=_sampler(spec), pruner=_pruner(spec)
     )
 
 
+def chain_of(trial: FrozenTrial) -> int:
+    """The first trial of ``trial``'s chain of retries (its own number if it is the first)."""
+    return int(trial.user_attrs.get("chain", trial.number))
+
+
 def make_objective(spec: TuneSpec) -> Any:
-    """The study's objective: train one run and return its online average reward."""
+    """The study's objective: train one run and return its online average reward.
+
+    A retry (of an interrupted, dead or failed trial) keeps the first trial's run folder and
+    seed; after an interruption or a dead worker it continues from the folder's newest
+    checkpoint."""
     from sb3_continuing.train import run_experiment
 
-    def objective(trial: optuna.Trial) -> float:
+    def objective(trial: optuna.Trial, callbacks: list[Any]) -> float:
         values = {
             p: trial.suggest_float(p, TUNE_PARAMS[p].low, TUNE_PARAMS[p].high, log=True)
             for p in spec.params
         }
+        chain = int(trial.user_attrs.get("chain", trial.number))
+        trial.set_user_attr("chain", chain)
         overrides = {**spec.hyperparams, **sampled_kwargs(values)}
         config = load_run_config(
             spec.env,
@@ -184,18 +213,31 @@ def make_objective(spec: TuneSpec) -> Any:
             preset=spec.preset,
             hyperparams=overrides,
             n_timesteps=spec.n_timesteps,
-            seed=spec.seed + trial.number,
-            extra={"study": spec.study_name, "trial": trial.number, "tuned": values},
+            seed=spec.seed + chain,
+            extra={"study": spec.study_name, "trial": chain, "tuned": values},
         )
 
         def report(step: int, online_average: float) -> bool:
             trial.report(online_average, step)
             return not trial.should_prune()
 
-        folder = Path(spec.log_dir) / f"trial_{trial.number}"
+        folder = Path(spec.log_dir) / f"trial_{chain}"
         trial.set_user_attr("run_dir", str(folder))
-        result = run_experiment(config, run_dir=folder, on_window=report)
+        wanted = bool(trial.user_attrs.get("resume"))
+        resume = resume_folder(folder, config, wanted, lock_timeout=2.0 * (spec.grace_period or 60))
+        if resume is None and folder.exists():
+            shutil.rmtree(folder)
+        result = run_experiment(
+            config,
+            run_dir=folder,
+            on_window=report,
+            callbacks=callbacks,
+            checkpoint_interval_steps=spec.checkpoint_interval_steps,
+            resume=resume,
+        )
         trial.set_user_attr("num_timesteps", result.num_timesteps)
+        if result.interrupted:
+            raise TrialInterrupted(f"{result.interrupted} at step {result.num_timesteps}")
         if result.stopped:
             raise optuna.TrialPruned(f"pruned at step {result.num_timesteps}")
         return result.online_average_reward
@@ -203,21 +245,46 @@ def make_objective(spec: TuneSpec) -> Any:
     return objective
 
 
-def work(spec: TuneSpec, n_trials: int) -> None:
-    """One worker: run trials until the study holds ``n_trials`` finished or running ones."""
+def describe_trial(trial: FrozenTrial) -> str:
+    """The sampled values of a tuning trial, e.g. ``c_int=0.3``."""
+    return " ".join(f"{k}={v:.3g}" for k, v in trial.params.items()) or "(not sampled yet)"
+
+
+def _finished(trials: list[FrozenTrial]) -> int:
+    return len({chain_of(t) for t in trials if t.state in (TrialState.COMPLETE, TrialState.PRUNED)})
+
+
+def work(spec: TuneSpec, n_trials: int, progress: Reporter | None = None) -> bool:
+    """One worker: run trials until the study holds ``n_trials`` chains (a first trial and its
+    retries) and none is queued.
+
+    :return: whether SIGINT / SIGTERM interrupted a trial (it is queued to resume).
+    """
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = _study(spec, create=False)
     objective = make_objective(spec)
-    states = optuna.trial.TrialState
     while True:
         optuna.storages.fail_stale_trials(study)
         trials = study.get_trials(deepcopy=False)
-        waiting = any(t.state == states.WAITING for t in trials)
-        started = sum(t.state != states.WAITING for t in trials)
-        if not waiting and started >= n_trials:
-            return
-        study.optimize(objective, n_trials=1, catch=(Exception,))
+        if progress is not None:
+            progress.poll(trials)
+        waiting = any(t.state == TrialState.WAITING for t in trials)
+        chains = {chain_of(t) for t in trials}
+        if not waiting and len(chains) >= n_trials:
+            return False
+        outcome = run_trial(
+            study,
+            objective,
+            heartbeat_interval=spec.heartbeat_interval,
+            max_retries=spec.max_retries,
+        )
+        if outcome.state == "lost":
+            print(outcome.message, file=sys.stderr, flush=True)
+        if outcome.state == "interrupted":
+            if progress is not None:
+                progress.poll(study.get_trials(deepcopy=False))
+            return True
 
 
 def _work_in_process(spec: TuneSpec, n_trials: int) -> None:
@@ -225,14 +292,23 @@ def _work_in_process(spec: TuneSpec, n_trials: int) -> None:
     import torch
 
     torch.set_num_threads(1)
-    work(spec, n_trials)
+    with contextlib.suppress(KeyboardInterrupt):  # a second Ctrl-C: resumed from a checkpoint
+        work(spec, n_trials)
 
 
-def run_tuning(spec: TuneSpec, n_jobs: int = 1) -> optuna.Study:
-    """Create the study and run ``n_jobs`` worker processes (in this process if 1)."""
+def run_tuning(spec: TuneSpec, n_jobs: int = 1, progress: bool = False) -> optuna.Study:
+    """Create the study, queue again what earlier runs left, run ``n_jobs`` worker processes
+    (in this process if 1).
+
+    :param spec: the study.
+    :param n_jobs: worker processes on this machine.
+    :param progress: print a line per finished trial and a progress bar (on a terminal).
+    :return: the study (user attribute ``interrupted``: whether Ctrl-C / SIGTERM stopped it).
+    """
     if n_jobs <= 0:
         raise ValueError(f"--n-jobs must be positive, got {n_jobs}")
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
     for p in spec.params:
         if p not in TUNE_PARAMS:
             raise ValueError(f"unknown --param {p!r}; accepted: {', '.join(TUNE_PARAMS)}")
@@ -254,15 +330,38 @@ def run_tuning(spec: TuneSpec, n_jobs: int = 1) -> optuna.Study:
     study.set_user_attr("env", spec.env)
     study.set_user_attr("params", list(spec.params))
     n_trials = default_n_trials(spec)
-    if n_jobs == 1:
-        work(spec, n_trials)
-    else:
-        ctx = multiprocessing.get_context("spawn")
-        procs = [ctx.Process(target=_work_in_process, args=(spec, n_trials)) for _ in range(n_jobs)]
-        for proc in procs:
-            proc.start()
-        for proc in procs:
-            proc.join()
+    trials = study.get_trials(deepcopy=False)
+    revive(study, chain_of, {chain_of(t) for t in trials if t.state != TrialState.FAIL})
+    report = Reporter(n_trials, describe_trial, _finished) if progress else None
+    if report is not None:
+        report.start(study.get_trials(deepcopy=False))
+    interrupted = False
+    try:
+        if n_jobs == 1:
+            interrupted = work(spec, n_trials, report)
+        else:
+            ctx = multiprocessing.get_context("spawn")
+            procs = [
+                ctx.Process(target=_work_in_process, args=(spec, n_trials)) for _ in range(n_jobs)
+            ]
+            for proc in procs:
+                proc.start()
+            while any(proc.is_alive() for proc in procs):
+                try:
+                    time.sleep(1.0)
+                    if report is not None:
+                        report.poll(study.get_trials(deepcopy=False))
+                except KeyboardInterrupt:
+                    interrupted = True  # the workers got it too: wait for their checkpoints
+            for proc in procs:
+                proc.join()
+    except KeyboardInterrupt:  # between trials: nothing to checkpoint
+        interrupted = True
+    finally:
+        if report is not None:
+            report.poll(study.get_trials(deepcopy=False))
+            report.close()
+    study.set_user_attr("interrupted", interrupted)
     return study
 
 
@@ -303,6 +402,23 @@ def build_parser() -> ArgumentParser:
         "--heartbeat-interval", dest="heartbeat_interval", type=int, default=DEFAULT_HEARTBEAT_S
     )
     p.add_argument("--grace-period", dest="grace_period", type=int, default=DEFAULT_GRACE_S)
+    p.add_argument(
+        "--max-retries",
+        "--max-retry",
+        dest="max_retries",
+        type=int,
+        default=DEFAULT_MAX_RETRIES,
+        help=f"retries of a trial that failed, each time the command runs (default "
+        f"{DEFAULT_MAX_RETRIES})",
+    )
+    p.add_argument(
+        "--checkpoint-interval-steps",
+        dest="checkpoint_interval_steps",
+        type=int,
+        default=DEFAULT_CHECKPOINT_INTERVAL,
+        metavar="N",
+        help="checkpoint each trial's run every N steps (0: only on Ctrl-C / SIGTERM)",
+    )
     p.add_argument("--verbose", action="store_true", help="tracebacks for errors")
     return p
 
@@ -312,6 +428,14 @@ def spec_from_args(args: Any) -> TuneSpec:
         raise ValueError(f"-n/--n-timesteps must be positive, got {args.n_timesteps}")
     if args.n_trials is not None and args.n_trials <= 0:
         raise ValueError(f"--n-trials must be positive, got {args.n_trials}")
+    if args.heartbeat_interval <= 0 or args.grace_period <= args.heartbeat_interval:
+        raise ValueError("need 0 < --heartbeat-interval < --grace-period")
+    if args.max_retries < 0:
+        raise ValueError(f"--max-retries must be >= 0, got {args.max_retries}")
+    if args.checkpoint_interval_steps < 0:
+        raise ValueError(
+            f"--checkpoint-interval-steps must be >= 0, got {args.checkpoint_interval_steps}"
+        )
     from wrappers import get_spec
 
     get_spec(args.env)
@@ -334,6 +458,8 @@ def spec_from_args(args: Any) -> TuneSpec:
         seed=args.seed,
         heartbeat_interval=args.heartbeat_interval,
         grace_period=args.grace_period,
+        max_retries=args.max_retries,
+        checkpoint_interval_steps=args.checkpoint_interval_steps,
     )
 
 
@@ -345,16 +471,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         n_jobs = build_parser().parse_args(argv).n_jobs
         print(f"study {spec.study_name} on {mask_password(spec.storage)}: {', '.join(spec.params)}")
         print(f"watch it with: {dashboard_command(spec.storage)}", flush=True)
-        study = run_tuning(spec, n_jobs)
-        done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+        study = run_tuning(spec, n_jobs, progress=True)
+        trials = study.get_trials(deepcopy=False)
+        done = [t for t in trials if t.state == TrialState.COMPLETE]
         if done:
             best = study.best_trial
-            print(
-                f"best trial {best.number}: online average reward {best.value:.6g} "
-                f"with {best.params}"
-            )
-        print(f"{len(done)} complete trial(s) of {len(study.trials)}")
-        return 0
+            print(f"best trial {best.number}: avg_reward {best.value:.6g} with {best.params}")
+        print(f"{len(done)} complete trial(s) of {len(trials)}")
+        if study.user_attrs.get("interrupted"):
+            print("interrupted: the run was checkpointed; the same command again resumes it")
+            return 130
+        chains = {chain_of(t) for t in trials}
+        finished = {
+            chain_of(t) for t in trials if t.state.is_finished() and t.state != TrialState.FAIL
+        }
+        left = sorted(
+            chains - finished - {chain_of(t) for t in trials if not t.state.is_finished()}
+        )
+        for chain in left:
+            print(f"left: trial {chain} failed; the same command again retries it")
+        return 1 if left else 0
 
     return run_main(PROG, body, wants_verbose(argv))
 

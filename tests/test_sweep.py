@@ -17,10 +17,10 @@ import yaml
 
 from sb3_continuing.sweep import (
     SweepSpec,
+    dashboard_command,
     grid_status,
     make_storage,
     mask_password,
-    normalize_url,
     run_sweep,
     work,
 )
@@ -153,7 +153,7 @@ def test_killed_worker_trial_is_retried(backend: str, tmp_path: Path) -> None:
         time.sleep(0.2)
     first.send_signal(signal.SIGKILL)
     out = first.communicate()[0]
-    assert f"watch it with: optuna-dashboard {mask_password(normalize_url(url))}" in out
+    assert f"watch it with: {dashboard_command(url)}" in out
     storage = make_storage(url, heartbeat_interval=1, grace_period=3)
     study = optuna.load_study(study_name=name, storage=storage)
     assert [t.state for t in study.trials] == [optuna.trial.TrialState.RUNNING]  # left behind
@@ -174,7 +174,8 @@ def test_killed_worker_trial_is_retried(backend: str, tmp_path: Path) -> None:
         optuna.trial.TrialState.FAIL,
         optuna.trial.TrialState.COMPLETE,
     ]
-    assert trials[1].system_attrs["failed_trial"] == 0
+    assert trials[1].user_attrs["retry_of"] == 0
+    assert trials[1].user_attrs["resume"] is True  # from a checkpoint (none yet: from the start)
     assert trials[1].params == trials[0].params == {"setting": "only", "seed": 0}
     rows = pd.read_csv(progress)["time/total_timesteps"].tolist()
     assert rows == list(range(100, 1600, 100))  # the retry ran the whole run again
