@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from sb3_continuing.sweep import dashboard_command
+
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
 STEPS = 80
@@ -91,7 +93,7 @@ def test_tune_lambda_runs_its_trials_in_the_storage(runs: dict[str, tuple[str, P
     import optuna
 
     out, folder = runs["tune"]
-    assert "watch it with: optuna-dashboard sqlite:///lambda.db" in out
+    assert f"watch it with: {dashboard_command('sqlite:///lambda.db')}" in out
     assert "best λ = " in out
     study = optuna.load_study(study_name="tune-lambda", storage=f"sqlite:///{folder}/lambda.db")
     assert len(study.trials) == 2
