@@ -166,3 +166,29 @@ def test_deployed_eval_logs_resets_and_goal_reaches() -> None:
     assert cb.last_result["time_resets"] == 3
     assert cb.last_result["state_resets"] == 0
     assert cb.last_result["goal_reaches"] == 3
+
+
+class _StepBudget(gym.Wrapper):
+    """Raises once the wrapped env has taken ``budget`` steps: a bound on a loop that hangs."""
+
+    def __init__(self, env: gym.Env, budget: int) -> None:
+        super().__init__(env)
+        self.budget, self.steps = budget, 0
+
+    def step(self, action):  # type: ignore[no-untyped-def]
+        self.steps += 1
+        if self.steps > self.budget:
+            raise TimeoutError(f"no episode ended in {self.budget} steps")
+        return self.env.step(action)
+
+
+def test_sb3_evaluate_policy_never_returns_on_a_noreset_task() -> None:
+    """What README says: SB3's evaluate_policy waits for an episode that never ends."""
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    model = _model()
+    bounded = _StepBudget(make_env("ContinuingReacher-noreset"), 2000)
+    with pytest.raises(TimeoutError, match="no episode ended in 2000 steps"):
+        evaluate_policy(model, bounded, n_eval_episodes=1, warn=False)
+    env = _StepBudget(make_env("ContinuingReacher-noreset"), 2000)
+    assert evaluate_continuing(model, env, 2000)["steps"] == 2000
