@@ -1,9 +1,10 @@
 """``make demo``: a short CPU run of ContinuingSAC on ContinuingReacher-noreset.
 
 Trains for a few thousand steps with a progress bar, writes TensorBoard logs and a results file
-(``progress.csv``) under ``runs/``, saves the model, and prints where everything is, with a
-TensorBoard command that works without an activated environment (``.venv/bin/tensorboard``
-after ``make demo``).
+(``progress.csv``) under ``runs/``, saves the model with the run's ``config.yml`` (what
+``python -m sb3_continuing.evaluate`` reads), and prints where everything is, with TensorBoard and
+evaluation commands that work without an activated environment (``.venv/bin/tensorboard`` after
+``make demo``).
 
     python -m sb3_continuing.demo [--steps N] [--log-dir runs]
 """
@@ -15,13 +16,23 @@ import os
 import shlex
 import sys
 import time
+from pathlib import Path
 
 import torch as th
 
 from sb3_continuing import ContinuingSAC, make_env
 from sb3_continuing.cli import script_command
+from sb3_continuing.config import RunConfig
+from sb3_continuing.train import write_run_files
 
 TASK = "ContinuingReacher-noreset"
+#: The demo's keywords of ContinuingSAC (the authors' step sizes, a short warm-up).
+HYPERPARAMS = {
+    "learning_starts": 500,
+    "critic_learning_rate": 1e-3,
+    "ent_coef_learning_rate": 1e-3,
+    "log_interval_steps": 500,
+}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -37,10 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     model = ContinuingSAC(
         "MlpPolicy",
         make_env(TASK),
-        learning_starts=500,
-        critic_learning_rate=1e-3,
-        ent_coef_learning_rate=1e-3,
-        log_interval_steps=500,
+        **HYPERPARAMS,
         tensorboard_log=args.log_dir,
         seed=args.seed,
         verbose=1,
@@ -48,6 +56,15 @@ def main(argv: list[str] | None = None) -> int:
     model.learn(args.steps, progress_bar=True, tb_log_name="demo_ContinuingReacher-noreset")
     run_dir = model.logger.get_dir() or args.log_dir
     model.save(os.path.join(run_dir, "model.zip"))
+    config = RunConfig(
+        algo="continuing_sac",
+        env=TASK,
+        n_timesteps=args.steps,
+        seed=args.seed,
+        hyperparams=dict(HYPERPARAMS),
+        source="sb3_continuing.demo",
+    )
+    write_run_files(config, Path(run_dir), model)  # config.yml: the evaluate command reads it
     model.logger.close()  # progress.csv and the TensorBoard file complete on disk
     print(
         f"\nTrained ContinuingSAC on {TASK} for {args.steps} steps in {time.time() - start:.0f} s."
@@ -59,6 +76,10 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"  TensorBoard:   {tensorboard} --logdir {shlex.quote(args.log_dir)}   "
         "(then open http://localhost:6006)"
+    )
+    python = script_command("python")
+    print(
+        f"  evaluate it:   {python} -m sb3_continuing.evaluate {shlex.quote(run_dir)} --steps 1000"
     )
     return 0
 

@@ -52,3 +52,21 @@ def test_demo_prints_a_tensorboard_command_that_runs(
         timeout=120,
     )
     assert done.returncode == 0, done.stderr[-2000:]
+
+
+def test_demo_prints_an_evaluate_command_that_runs(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert demo.main(["--steps", "20", "--log-dir", "runs"]) == 0
+    out = capsys.readouterr().out
+    line = next(line for line in out.splitlines() if "evaluate it:" in line)
+    command = shlex.split(line.split("evaluate it:", 1)[1])
+    assert command[1:3] == ["-m", "sb3_continuing.evaluate"]
+    assert command[-2:] == ["--steps", "1000"]
+    assert (Path(command[3]) / "config.yml").is_file()
+    command[-1] = "50"  # the printed command, on fewer steps
+    env = {**os.environ, "PATH": "/usr/bin:/bin", "OMP_NUM_THREADS": "1"}
+    done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "ContinuingReacher-noreset" in done.stdout
