@@ -5,13 +5,14 @@ Two kinds of file live under ``zoo_configs/``:
 **Hyper-parameter files** (``continuing_sac.yml``, ``sac.yml``), in rl-zoo's format: one entry
 per task name plus a ``default:`` entry (used for tasks without their own), YAML anchors for
 shared settings, and the zoo's keys ``n_timesteps``, ``policy``, ``policy_kwargs``,
-``env_wrapper``, ``callback``, plus ``env_kwargs`` (passed to :func:`~wrappers.make_env`) and
-``preset``. Every other key must be a keyword of the algorithm's ``__init__`` (checked with
-:func:`inspect.signature`, so a keyword added to :class:`~sb3_continuing.ContinuingSAC` is
-accepted at once). A top-level ``presets:`` mapping names hyper-parameter sets; an entry's
-values are laid over its preset, so the merge order is
-``presets[preset] <- default <- task entry <- -params``. Top-level keys that start with ``_``
-only hold anchors and are ignored.
+``env_wrapper``, ``callback``, ``normalize`` (SB3's ``VecNormalize``), ``frame_stack`` (SB3's
+``VecFrameStack``) and ``n_envs`` (1 only), plus ``env_kwargs`` (passed to
+:func:`~wrappers.make_env`) and ``preset``. Every other key must be a keyword of the
+algorithm's ``__init__`` (checked with :func:`inspect.signature`, so a keyword added to
+:class:`~sb3_continuing.ContinuingSAC` is accepted at once). A top-level ``presets:``
+mapping names hyper-parameter sets; an entry's values are laid over its preset, so the merge
+order is ``presets[preset] <- default <- task entry <- -params``. Top-level keys that start
+with ``_`` only hold anchors and are ignored.
 
 **Experiment files** (``zoo_configs/experiments/*.yml``), one per figure of the paper, see
 :func:`load_experiment`.
@@ -269,7 +270,18 @@ def algo_class(algo: str) -> type:
 
 #: Keys of a hyper-parameter entry that are not model keywords (rl-zoo's, plus ours).
 META_KEYS: frozenset[str] = frozenset(
-    {"n_timesteps", "policy", "policy_kwargs", "env_wrapper", "callback", "env_kwargs", "preset"}
+    {
+        "n_timesteps",
+        "policy",
+        "policy_kwargs",
+        "env_wrapper",
+        "callback",
+        "env_kwargs",
+        "preset",
+        "n_envs",
+        "normalize",
+        "frame_stack",
+    }
 )
 #: Model keywords the runner sets itself; a config may not set them.
 RUNNER_KEYS: frozenset[str] = frozenset(
@@ -537,6 +549,89 @@ def parse_class_specs(value: Any, where: str) -> list[tuple[str, dict[str, Any]]
     return specs
 
 
+# ------------------------------------------------------- rl-zoo's environment keys (VecEnv)
+def check_n_envs(value: Any, where: str) -> None:
+    """rl-zoo's ``n_envs``: only 1 is accepted (continuing SAC trains on one environment).
+
+    :raises ConfigError: for any other value, saying what to use instead.
+    """
+    if value is None or (isinstance(value, int) and not isinstance(value, bool) and value == 1):
+        return
+    raise ConfigError(
+        f"{where}: n_envs must be 1, got {value!r}: a run steps one environment (its step "
+        "logging, reset counts and checkpoints follow one embodiment); run several seeds side "
+        "by side with python -m sb3_continuing.sweep --n-jobs K"
+    )
+
+
+def _vec_normalize_keywords() -> list[str]:
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    params = inspect.signature(VecNormalize.__init__).parameters
+    return [n for n in params if n not in ("self", "venv")]
+
+
+def parse_normalize(value: Any, where: str) -> dict[str, Any] | None:
+    """rl-zoo's ``normalize``: ``true``, ``false``, or VecNormalize keywords (mapping or string).
+
+    >>> parse_normalize("{'norm_obs': True, 'norm_reward': False}", "-params")
+    {'norm_obs': True, 'norm_reward': False}
+    >>> parse_normalize(True, "-params"), parse_normalize(False, "-params")
+    ({}, None)
+
+    :param value: the key's value.
+    :param where: file and entry, for the error message.
+    :return: keyword arguments of SB3's ``VecNormalize`` (``{}``: its defaults), or None (off).
+    :raises ConfigError: for another value or an unknown keyword (with a suggestion).
+    """
+    if isinstance(value, str):
+        value = parse_literal(value, where)
+    if value is None or value is False:
+        return None
+    if value is True:
+        return {}
+    if not isinstance(value, Mapping):
+        raise ConfigError(
+            f"{where}: normalize must be true, false or a mapping of VecNormalize keywords, "
+            f"got {value!r}"
+        )
+    accepted = _vec_normalize_keywords()
+    for key in value:
+        if key not in accepted:
+            raise ConfigError(
+                f"{where}: unknown normalize keyword {key!r}{did_you_mean(str(key), accepted)}; "
+                f"accepted: {', '.join(accepted)}"
+            )
+    return {str(k): v for k, v in value.items()}
+
+
+def parse_frame_stack(value: Any, where: str) -> int | None:
+    """rl-zoo's ``frame_stack``: the number of stacked observations (SB3's ``VecFrameStack``).
+
+    :raises ConfigError: unless ``value`` is None, false or a positive int.
+    """
+    if value is None or value is False:
+        return None
+    if isinstance(value, int) and not isinstance(value, bool) and value >= 1:
+        return value
+    raise ConfigError(f"{where}: frame_stack must be a positive int, got {value!r}")
+
+
+def _env_keys(merged: dict[str, Any], where: str) -> tuple[dict[str, Any] | None, int | None]:
+    """Pop and check ``n_envs``, ``normalize`` and ``frame_stack`` of a merged entry."""
+    check_n_envs(merged.pop("n_envs", None), where)
+    normalize = parse_normalize(merged.pop("normalize", None), where)
+    frame_stack = parse_frame_stack(merged.pop("frame_stack", None), where)
+    if normalize is not None and frame_stack is not None:
+        raise ConfigError(
+            f"{where}: normalize and frame_stack cannot be combined: SB3's off-policy "
+            "algorithms store VecNormalize's original observations, which are below the stack"
+        )
+    if normalize is not None and "gamma" not in normalize and "gamma" in merged:
+        normalize["gamma"] = merged["gamma"]  # as the rl-zoo: the return's discount
+    return normalize, frame_stack
+
+
 # ------------------------------------------------------------------ the resolved run config
 @dataclass
 class RunConfig:
@@ -554,6 +649,10 @@ class RunConfig:
     :param preset: preset name, if any.
     :param source: the hyper-parameter file.
     :param extra: free-form values recorded with the run (experiment, setting...).
+    :param normalize: keywords of SB3's ``VecNormalize`` around the task (rl-zoo's
+        ``normalize``), or None.
+    :param frame_stack: observations stacked by SB3's ``VecFrameStack`` (rl-zoo's
+        ``frame_stack``), or None.
     """
 
     algo: str
@@ -568,6 +667,8 @@ class RunConfig:
     preset: str | None = None
     source: str = ""
     extra: dict[str, Any] = field(default_factory=dict)
+    normalize: dict[str, Any] | None = None
+    frame_stack: int | None = None
 
     def model_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of the model class, with classes and schedules resolved."""
@@ -608,6 +709,8 @@ class RunConfig:
             "env_kwargs": to_data(self.env_kwargs),
             "env_wrapper": [{n: k} for n, k in self.env_wrapper],
             "callback": [{n: k} for n, k in self.callback],
+            "normalize": to_data(self.normalize),
+            "frame_stack": self.frame_stack,
             "extra": to_data(self.extra),
         }
 
@@ -631,6 +734,9 @@ class RunConfig:
             preset=data.get("preset"),
             source=str(data.get("source", where)),
             extra=_require_mapping(data.get("extra"), f"{where}: extra"),
+        )
+        cfg.normalize, cfg.frame_stack = _env_keys(
+            {"normalize": data.get("normalize"), "frame_stack": data.get("frame_stack")}, where
         )
         cfg.model_kwargs()  # parse policy_kwargs now, so errors show at load time
         return cfg
@@ -734,6 +840,7 @@ def load_run_config(
     overrides = dict(hyperparams or {})
     check_keys(overrides, algo, overrides_where)
     overrides = check_values(_normalize_policy_kwargs(overrides, overrides_where), overrides_where)
+    _env_keys(dict(overrides), overrides_where)  # a bad n_envs/normalize there is blamed on it
     chosen = preset if preset is not None else entry.get("preset")
     base: dict[str, Any] = {}
     if chosen is not None:
@@ -752,6 +859,7 @@ def load_run_config(
     if "n_timesteps" not in merged:
         raise ConfigError(f"{where}: entry {entry_key!r} has no n_timesteps and none was given")
     merged = check_values(merged, f"{where}: {entry_key}")
+    normalize, frame_stack = _env_keys(merged, f"{where}: {entry_key}")
     if "policy_kwargs" in merged:
         merged["policy_kwargs"] = to_data(
             parse_policy_kwargs(merged["policy_kwargs"], f"{where}: {entry_key}.policy_kwargs")
@@ -774,6 +882,8 @@ def load_run_config(
         preset=chosen,
         source=where,
         extra=dict(extra or {}),
+        normalize=normalize,
+        frame_stack=frame_stack,
     )
     cfg.hyperparams = merged
     cfg.model_kwargs()

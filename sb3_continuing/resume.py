@@ -334,7 +334,7 @@ def run_dir_of(path: str | Path) -> Path:
 
 
 def resume_run(
-    path: str | Path, env: gym.Env | VecEnv, log_formats: Sequence[str]
+    path: str | Path, env: gym.Env | VecEnv, log_formats: Sequence[str], device: str = "auto"
 ) -> tuple[BaseAlgorithm, Path, int | None]:
     """The model of a run folder's newest intact checkpoint, its logs reopened for appending.
 
@@ -344,9 +344,10 @@ def resume_run(
     :param path: the run folder, its ``checkpoints`` folder or one checkpoint.
     :param env: a fresh environment built from the run's config.
     :param log_formats: SB3 logger formats of the run.
+    :param device: torch device for the model.
     :return: ``(model, run_dir, interval_steps)``, the last the run's checkpoint interval.
     """
-    model = load_checkpoint(path, env)
+    model = load_checkpoint(path, env, device=device)
     pending = PENDING[model]
     checkpoint = Path(pending["checkpoint"])
     run_dir = checkpoint.parent.parent

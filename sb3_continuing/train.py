@@ -62,6 +62,11 @@ from sb3_continuing.config import (
 )
 
 PROG = "python -m sb3_continuing.train"
+TUNE_PROG = "python -m sb3_continuing.tune"
+#: rl-zoo's flags that make ``train`` tune instead (handed over to ``tune``).
+OPTIMIZE_FLAGS: tuple[str, ...] = ("-optimize", "--optimize-hyperparameters")
+#: rl-zoo's train flags that ``tune`` spells otherwise.
+_TUNE_SPELLING = {"-f": "--log-dir", "--log-folder": "--log-dir"}
 LOG_FORMATS_CLI: tuple[str, ...] = ("stdout", "csv", "tensorboard")
 LOG_FORMATS_QUIET: tuple[str, ...] = ("csv", "tensorboard")
 #: Steps between checkpoints of the training command (``--checkpoint-interval-steps``).
@@ -107,16 +112,53 @@ def next_run_dir(parent: str | Path, name: str) -> Path:
     return parent / f"{name}_{latest + 1}"
 
 
-def _make_env(config: RunConfig) -> Any:
+#: ``VecNormalize`` statistics beside ``model.zip`` (rl-zoo's file name).
+VEC_NORMALIZE_FILE = "vecnormalize.pkl"
+
+
+def _make_env(config: RunConfig, vec_normalize: str | Path | None = None) -> Any:
+    """The task with the config's wrappers; a ``VecEnv`` with ``normalize`` or ``frame_stack``.
+
+    :param vec_normalize: a saved ``vecnormalize.pkl`` to load the statistics from.
+    """
     from wrappers import make_env
 
     env = make_env(config.env, **config.env_kwargs)
     for name, kwargs in config.env_wrapper:
         env = import_by_name(name, f"{config.source}: env_wrapper")(env, **kwargs)
-    return env
+    if config.normalize is None and config.frame_stack is None:
+        return env
+    from stable_baselines3.common.vec_env import VecFrameStack, VecNormalize
+
+    cls: Any = algo_class(config.algo)
+    venv = cls._wrap_env(env)  # the algorithm's Monitor, in a DummyVecEnv
+    if config.normalize is not None:
+        if vec_normalize is not None:
+            venv = VecNormalize.load(str(vec_normalize), venv)
+        else:
+            venv = VecNormalize(venv, **config.normalize)
+    if config.frame_stack is not None:
+        venv = VecFrameStack(venv, config.frame_stack)
+    return venv
 
 
-def build_model(config: RunConfig, verbose: int = 0) -> BaseAlgorithm:
+def _load_vec_normalize_settings(path: Path) -> dict[str, Any]:
+    """The constructor settings of a saved ``VecNormalize`` (what a resume rebuilds it with)."""
+    import pickle
+
+    with path.open("rb") as f:
+        saved = pickle.load(f)  # the user's own file, as SB3's VecNormalize.load reads it
+    keys = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "gamma", "epsilon")
+    return {k: getattr(saved, k) for k in keys if hasattr(saved, k)}
+
+
+def build_model(
+    config: RunConfig,
+    verbose: int = 0,
+    *,
+    device: str = "auto",
+    trained_agent: str | Path | None = None,
+) -> BaseAlgorithm:
     """The model of a config, on a fresh copy of its task (no logger attached yet).
 
     The policy comes from the task's observation space where the config's does not fit it
@@ -125,11 +167,38 @@ def build_model(config: RunConfig, verbose: int = 0) -> BaseAlgorithm:
 
     :param config: a resolved config; its ``seed`` must be set.
     :param verbose: SB3 verbosity.
+    :param device: torch device (SB3's ``device``).
+    :param trained_agent: continue from this saved model (rl-zoo's ``-i``): its weights,
+        hyper-parameters and R̄, with the replay buffer and ``VecNormalize`` statistics saved
+        beside it (``replay_buffer.pkl``, ``vecnormalize.pkl``) where they exist, on a fresh
+        copy of the task.
     """
-    cls = algo_class(config.algo)
+    cls: Any = algo_class(config.algo)
+    if trained_agent is not None:
+        path = Path(trained_agent)
+        if not path.is_file():
+            raise FileNotFoundError(f"-i/--trained-agent: {path} is not a saved model (.zip)")
+        beside = path.parent / VEC_NORMALIZE_FILE
+        if beside.is_file():  # the statistics the model was trained with, and its settings
+            saved = _load_vec_normalize_settings(beside)
+            config.normalize = {**saved, **(config.normalize or {})}
+        env = _make_env(config, beside if beside.is_file() else None)
+        model = cls.load(path, env=env, device=device, seed=config.seed, verbose=verbose)
+        config.policy = policy_for_space(config.policy, env.observation_space)
+        buffer = path.parent / "replay_buffer.pkl"
+        if buffer.is_file():
+            model.load_replay_buffer(buffer)
+        return model
     env = _make_env(config)
     config.policy = policy_for_space(config.policy, env.observation_space)
-    return cls(config.policy, env, seed=config.seed, verbose=verbose, **config.model_kwargs())
+    return cls(
+        config.policy,
+        env,
+        seed=config.seed,
+        verbose=verbose,
+        device=device,
+        **config.model_kwargs(),
+    )
 
 
 class _WindowWatcher(BaseCallback):
@@ -212,6 +281,9 @@ def run_experiment(
     verbose: int = 0,
     checkpoint_interval_steps: int | None = None,
     resume: str | Path | None = None,
+    tensorboard_log: str | Path | None = None,
+    device: str = "auto",
+    trained_agent: str | Path | None = None,
 ) -> RunResult:
     """Train one run and write its folder.
 
@@ -241,6 +313,12 @@ def run_experiment(
     :param resume: continue the run of this folder (run folder, its ``checkpoints`` or one
         checkpoint) from its newest intact checkpoint, up to ``config.n_timesteps``
         (:func:`sb3_continuing.resume.resume_run`).
+    :param tensorboard_log: write the TensorBoard events into
+        ``{tensorboard_log}/{env}/{algo}_{N}`` instead of the run folder (rl-zoo's ``-tb``;
+        recorded in ``config.yml``, so a resume writes there too).
+    :param device: torch device (SB3's ``device``).
+    :param trained_agent: continue from this saved model (rl-zoo's ``-i``, see
+        :func:`build_model`) in a new run folder.
     :raises ValueError: for bad input (unknown task, bad values...). Whatever ends the run,
         a raise from ``learn`` included, its log files and environment are closed and its
         checkpoint callback gives back the signal handlers and the folder lock.
@@ -258,19 +336,34 @@ def run_experiment(
         if video_every <= 0:
             raise ValueError(f"--video-every must be a positive number of steps, got {video_every}")
         config.env_kwargs.setdefault("render_mode", "rgb_array")  # the recorder renders
+    if tensorboard_log is not None and resume is None:
+        number = folder.name.rpartition("_")[2]
+        config.extra["tensorboard_log"] = str(
+            Path(tensorboard_log) / config.env / f"{config.algo}_{number}"
+        )
+    if trained_agent is not None:
+        config.extra["trained_agent"] = str(trained_agent)
+    tb_dir = config.extra.get("tensorboard_log")
+    formats = [f for f in log_formats if not (tb_dir and f == "tensorboard")]
     if resume is not None:  # the model, simulator and logs of the checkpoint (no env reset)
         from sb3_continuing.checkpoint import PENDING
         from sb3_continuing.resume import resume_run
 
-        model, folder, previous = resume_run(resume, _make_env(config), list(log_formats))
+        model, folder, previous = resume_run(resume, _make_env(config), formats, device=device)
         if checkpoint_interval_steps is None:  # keep the run's own schedule
             checkpoint_interval_steps = previous or 0
         if verbose:
             print(f"resumed from step {model.num_timesteps} ({PENDING[model]['checkpoint']})")
     else:
-        model = build_model(config, verbose=verbose)
+        model = build_model(config, verbose=verbose, device=device, trained_agent=trained_agent)
         folder.mkdir(parents=True, exist_ok=True)
-        model.set_logger(configure(str(folder), list(log_formats)))
+        model.set_logger(configure(str(folder), formats))
+    if tb_dir and "tensorboard" in log_formats:
+        from sb3_continuing.resume import open_logger
+
+        step = int(model.num_timesteps) if resume is not None else None
+        tensorboard = open_logger(tb_dir, ["tensorboard"], resume_step=step).output_formats
+        model.logger.output_formats.extend(tensorboard)
     checkpointer = None
     start = time.time()
     try:  # from here on the model's logger and env are open: closed in finally
@@ -295,6 +388,9 @@ def run_experiment(
             watcher.report_last()  # the window logged on the last step comes after the callbacks
         if save_model:
             model.save(str(folder / "model.zip"))
+            vec_normalize = model.get_vec_normalize_env()
+            if vec_normalize is not None:  # beside the model, as the rl-zoo does
+                vec_normalize.save(str(folder / VEC_NORMALIZE_FILE))
     except FloatingPointError as exc:  # NonFiniteTrainingError: name the last good checkpoint
         if checkpointer is not None and hasattr(exc, "with_checkpoint"):
             last = checkpointer.last_checkpoint
@@ -446,6 +542,70 @@ def build_parser() -> ArgumentParser:
         "(default 10000, or the resumed run's; 0: only on SIGTERM/SIGINT and at the end)",
     )
     p.add_argument("--progress", action="store_true", help="show a progress bar")
+    # rl-baselines3-zoo's flags, with its meaning (or a one-line refusal saying what to use)
+    p.add_argument(
+        "-tb",
+        "--tensorboard-log",
+        dest="tensorboard_log",
+        default=None,
+        metavar="DIR",
+        help="TensorBoard events into DIR/{env}/{algo}_{N} instead of the run folder",
+    )
+    p.add_argument("--device", default="auto", help="torch device: auto, cpu, cuda, cuda:1...")
+    p.add_argument(
+        "--vec-env",
+        dest="vec_env",
+        default="dummy",
+        choices=("dummy", "subproc"),
+        help="VecEnv type; only dummy (one environment in this process)",
+    )
+    p.add_argument(
+        "--env-kwargs",
+        dest="env_kwargs",
+        nargs="+",
+        default=None,
+        metavar="KEY:VALUE",
+        help="keywords of the task, e.g. reach_distance:0.1 (laid over the config's env_kwargs)",
+    )
+    p.add_argument(
+        "--num-threads",
+        dest="num_threads",
+        type=int,
+        default=-1,
+        help="torch threads (default -1: torch's choice)",
+    )
+    p.add_argument(
+        "-i",
+        "--trained-agent",
+        dest="trained_agent",
+        default=None,
+        metavar="MODEL_ZIP",
+        help="continue training a saved model (with the replay_buffer.pkl and vecnormalize.pkl "
+        "beside it, if any) in a new run folder; --resume continues a run instead",
+    )
+    p.add_argument(
+        "--log-interval",
+        dest="log_interval",
+        type=int,
+        default=-1,
+        help="rl-zoo's episodes between logs; refused: use -params log_interval_steps:N",
+    )
+    p.add_argument(
+        "--save-freq",
+        dest="save_freq",
+        type=int,
+        default=None,
+        metavar="N",
+        help="rl-zoo's save frequency: the whole learning state is checkpointed every N steps "
+        "(as --checkpoint-interval-steps; <= 0: only on a signal and at the end)",
+    )
+    p.add_argument(
+        OPTIMIZE_FLAGS[0],
+        *OPTIMIZE_FLAGS[1:],
+        dest="optimize",
+        action="store_true",
+        help=f"tune instead: the rest of the command line goes to {TUNE_PROG} (see its --help)",
+    )
     p.add_argument("--verbose", action="store_true", help="tracebacks for errors")
     return p
 
@@ -453,6 +613,7 @@ def build_parser() -> ArgumentParser:
 def parse_args(argv: Sequence[str] | None = None) -> Any:
     """Parse and check the command line (bad values raise ``ValueError``)."""
     args = build_parser().parse_args(argv)
+    _check_zoo_flags(args)
     if args.checkpoint_interval_steps is not None and args.checkpoint_interval_steps < 0:
         raise ValueError(
             f"--checkpoint-interval-steps must be >= 0 (0: no periodic checkpoints), got "
@@ -460,6 +621,11 @@ def parse_args(argv: Sequence[str] | None = None) -> Any:
         )
     if args.resume is None and args.env is None:
         raise ValueError("--env is required (or --resume DIR to continue a run)")
+    if args.trained_agent is not None and args.hyperparams is not None:
+        raise ValueError(
+            "-params cannot be combined with -i/--trained-agent (the saved model keeps its "
+            "hyper-parameters; train a new model to change them)"
+        )
     if args.resume is not None:
         from sb3_continuing.resume import run_dir_of
 
@@ -471,6 +637,9 @@ def parse_args(argv: Sequence[str] | None = None) -> Any:
             ("--seed", args.seed),
             ("--preset", args.preset),
             ("-params", args.hyperparams),
+            ("--env-kwargs", args.env_kwargs),
+            ("-i", args.trained_agent),
+            ("-tb", args.tensorboard_log),
         ):
             if value is not None:
                 raise ValueError(
@@ -489,6 +658,32 @@ def parse_args(argv: Sequence[str] | None = None) -> Any:
     return args
 
 
+def _check_zoo_flags(args: Any) -> None:
+    """rl-zoo flags whose meaning does not carry over: one line that says what to use."""
+    if args.vec_env != "dummy":
+        raise ValueError(
+            f"--vec-env {args.vec_env}: a run steps one environment in this process (its "
+            "checkpoints capture the simulator); use --vec-env dummy (the default), and "
+            "python -m sb3_continuing.sweep --n-jobs K for several runs in parallel"
+        )
+    if args.log_interval != -1:
+        raise ValueError(
+            f"--log-interval {args.log_interval}: it counts episodes, which a run without "
+            "resets never ends; use -params log_interval_steps:N (steps per logging window, "
+            "default 1000)"
+        )
+    if args.num_threads == 0 or args.num_threads < -1:
+        raise ValueError(f"--num-threads must be positive (or -1), got {args.num_threads}")
+    if args.save_freq is not None:
+        interval = max(args.save_freq, 0)
+        if args.checkpoint_interval_steps not in (None, interval):
+            raise ValueError(
+                f"--save-freq {args.save_freq} and --checkpoint-interval-steps "
+                f"{args.checkpoint_interval_steps} disagree; give one of them"
+            )
+        args.checkpoint_interval_steps = interval
+
+
 def config_from_args(args: Any) -> RunConfig:
     """The resolved config of a parsed command line."""
     from wrappers import get_spec
@@ -504,6 +699,8 @@ def config_from_args(args: Any) -> RunConfig:
         seed=args.seed,
         replace_policy_kwargs=True,
     )
+    if args.env_kwargs:
+        config.env_kwargs.update(parse_hyperparams_overrides(args.env_kwargs, "--env-kwargs"))
     if args.eval_freq:
         eval_env = args.eval_env or re.sub(r"-noreset$", "-reset", args.env)
         get_spec(eval_env)
@@ -520,11 +717,34 @@ def config_from_args(args: Any) -> RunConfig:
     return config
 
 
+def hand_over_to_tune(argv: Sequence[str]) -> int:
+    """rl-zoo's ``train -optimize``: the same command line, less the flag, to ``tune``'s main.
+
+    ``-f``/``--log-folder`` become ``--log-dir``; every other flag is ``tune``'s to accept or
+    refuse (``--env``, ``-conf``, ``--algo``, ``-n``, ``--seed``, ``-params``, ``--n-trials``,
+    ``--n-jobs``, ``--sampler``, ``--pruner``, ``--storage``, ``--study-name`` keep their names;
+    ``--param`` names what to tune).
+    """
+    from sb3_continuing import tune
+
+    rest = [_TUNE_SPELLING.get(a, a) for a in argv if a not in OPTIMIZE_FLAGS]
+    print(f"-optimize: {TUNE_PROG} {' '.join(rest)}", flush=True)
+    return tune.main(rest)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``python -m sb3_continuing.train``."""
 
+    args_list = sys.argv[1:] if argv is None else list(argv)
+    if any(a in OPTIMIZE_FLAGS for a in args_list):
+        return hand_over_to_tune(args_list)
+
     def body() -> int:
         args = parse_args(argv)
+        if args.num_threads > 0:
+            import torch
+
+            torch.set_num_threads(args.num_threads)
         if args.resume is not None:
             from sb3_continuing.resume import run_dir_of
 
@@ -548,6 +768,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 else args.checkpoint_interval_steps
             ),
             resume=args.resume,
+            tensorboard_log=args.tensorboard_log,
+            device=args.device,
+            trained_agent=args.trained_agent,
         )
         name = "args.yml" if args.resume is None else f"args-resume-{result.num_timesteps}.yml"
         with (result.run_dir / name).open("w") as f:

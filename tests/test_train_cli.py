@@ -18,7 +18,7 @@ import pandas as pd
 import pytest
 import yaml
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.vec_env import DummyVecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_continuing import ContinuingSAC, make_env
 from sb3_continuing.config import load_run_config, parse_hyperparams_overrides
@@ -210,6 +210,43 @@ BAD_INPUT = [
         ["--env", "ContinuingReacher-noreset", "--video-every", "0"],
         "--video-every must be a positive",
     ),
+    # rl-zoo flags whose meaning does not carry over: what to use instead
+    (
+        ["--env", "ContinuingReacher-noreset", "--vec-env", "subproc"],
+        "--vec-env subproc: a run steps one environment in this process",
+    ),
+    (
+        ["--env", "ContinuingReacher-noreset", "--log-interval", "4"],
+        "--log-interval 4: it counts episodes, which a run without resets never ends; use "
+        "-params log_interval_steps:N",
+    ),
+    (
+        ["--env", "ContinuingReacher-noreset", "-params", "n_envs:4"],
+        "-params: n_envs must be 1, got 4",
+    ),
+    (
+        ["--env", "ContinuingReacher-noreset", "-params", "normalize:{'norm_ob': True}"],
+        "-params: unknown normalize keyword 'norm_ob' (did you mean 'norm_obs'?)",
+    ),
+    (
+        ["--env", "ContinuingReacher-noreset", "-params", "frame_stack:2", "normalize:True"],
+        "normalize and frame_stack cannot be combined",
+    ),
+    (
+        ["--env", "ContinuingReacher-noreset", "-i", "model.zip", "-params", "gamma:0.9"],
+        "-params cannot be combined with -i/--trained-agent",
+    ),
+    (
+        [
+            "--env",
+            "ContinuingReacher-noreset",
+            "--save-freq",
+            "5",
+            "--checkpoint-interval-steps",
+            "7",
+        ],
+        "--save-freq 5 and --checkpoint-interval-steps 7 disagree",
+    ),
 ]
 
 
@@ -342,3 +379,95 @@ def test_interrupt_and_resume_report_the_checkpoints_step_and_keep_the_clock(
     assert progress["time/total_timesteps"].tolist() == [100, 200, 300]
     # the clock goes on from the first part's 2 s sleep instead of restarting at 0
     assert progress["time/time_elapsed"].iloc[-1] >= 2
+
+
+def test_normalize_key_wraps_vec_normalize_saved_beside_the_model_and_resumed(
+    tmp_path: Path,
+) -> None:
+    """rl-zoo's ``normalize``: VecNormalize, ``vecnormalize.pkl`` beside the model, and a
+    resume that goes on with the checkpoint's statistics (not fresh ones)."""
+    argv = ["--env", "ContinuingReacher-noreset", "--seed", "0", "-n", "200", "-f", str(tmp_path)]
+    normalize = "normalize:{'norm_obs': True, 'norm_reward': False}"
+    assert main([*argv, "--checkpoint-interval-steps", "100", "-params", *TINY, normalize]) == 0
+    run = tmp_path / "continuing_sac" / "ContinuingReacher-noreset_1"
+    config = load_run_dir_config(run)
+    assert config.normalize == {"norm_obs": True, "norm_reward": False, "gamma": 0.99}
+    stats = VecNormalize.load(str(run / "vecnormalize.pkl"), DummyVecEnv([_reacher]))
+    assert stats.obs_rms.count == pytest.approx(201, abs=1e-3)  # the first observation + 200
+    assert (stats.norm_obs, stats.norm_reward) == (True, False)
+    assert main(["--resume", str(run), "-n", "300"]) == 0
+    stats = VecNormalize.load(str(run / "vecnormalize.pkl"), DummyVecEnv([_reacher]))
+    assert stats.obs_rms.count == pytest.approx(301, abs=1e-3)
+
+
+def _reacher() -> Any:
+    return make_env("ContinuingReacher-noreset")
+
+
+def test_frame_stack_key_stacks_observations(tmp_path: Path) -> None:
+    argv = ["--env", "ContinuingReacher-noreset", "--seed", "0", "-n", "100", "-f", str(tmp_path)]
+    assert main([*argv, "-params", *TINY, "frame_stack:3"]) == 0
+    run = tmp_path / "continuing_sac" / "ContinuingReacher-noreset_1"
+    assert load_run_dir_config(run).frame_stack == 3
+    assert ContinuingSAC.load(run / "model.zip").observation_space.shape == (30,)  # 3 x 10
+
+
+def test_rl_zoo_flags(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """-tb, --device, --env-kwargs, --num-threads and --save-freq with the rl-zoo's meaning."""
+    import torch
+
+    threads: list[int] = []
+    monkeypatch.setattr(torch, "set_num_threads", threads.append)
+    argv = ["--env", "ContinuingReacher-noreset", "--seed", "0", "-n", "200", "-f", str(tmp_path)]
+    flags = ["-tb", str(tmp_path / "tb"), "--device", "cpu", "--num-threads", "1"]
+    flags += ["--env-kwargs", "reach_distance:0.1", "--save-freq", "100"]
+    assert main([*argv, *flags, "-params", *TINY]) == 0
+    assert threads == [1]
+    run = tmp_path / "continuing_sac" / "ContinuingReacher-noreset_1"
+    # rl-zoo's layout: DIR/{env}/{algo}_{N}, and no second copy in the run folder
+    tb = tmp_path / "tb" / "ContinuingReacher-noreset" / "continuing_sac_1"
+    assert any(p.name.startswith("events.out.tfevents") for p in tb.iterdir())
+    assert not any(p.name.startswith("events.out.tfevents") for p in run.iterdir())
+    config = load_run_dir_config(run)
+    assert config.env_kwargs == {"reach_distance": 0.1}
+    assert config.extra["tensorboard_log"] == str(tb)
+    assert sorted(p.name for p in (run / "checkpoints").glob("step_*")) == [
+        "step_000000000100",
+        "step_000000000200",
+    ]
+    model = ContinuingSAC.load(run / "model.zip")
+    assert str(model.device) == "cpu"
+
+
+def test_trained_agent_continues_a_saved_model_in_a_new_run(tmp_path: Path) -> None:
+    argv = ["--env", "ContinuingReacher-noreset", "--seed", "0", "-n", "100", "-f", str(tmp_path)]
+    assert main([*argv, "-params", *TINY]) == 0
+    first = tmp_path / "continuing_sac" / "ContinuingReacher-noreset_1"
+    assert main([*argv, "-i", str(first / "model.zip")]) == 0
+    second = tmp_path / "continuing_sac" / "ContinuingReacher-noreset_2"
+    assert load_run_dir_config(second).extra["trained_agent"] == str(first / "model.zip")
+    model = ContinuingSAC.load(second / "model.zip")
+    # the saved model's hyper-parameters (TINY), not the default config's batch size 256
+    assert (model.batch_size, model.buffer_size) == (32, 1000)
+    assert model.num_timesteps == 100  # a new run: its own count, as rl-zoo's -i
+
+
+def test_optimize_hands_over_to_tune(monkeypatch: pytest.MonkeyPatch) -> None:
+    from sb3_continuing import tune
+
+    seen: list[list[str]] = []
+    monkeypatch.setattr(tune, "main", lambda argv: seen.append(list(argv)) or 0)
+    argv = ["--env", "ContinuingReacher-noreset", "-optimize", "--param", "policy_penalty"]
+    assert main([*argv, "-f", "runs", "--n-trials", "3"]) == 0
+    assert seen == [
+        [
+            "--env",
+            "ContinuingReacher-noreset",
+            "--param",
+            "policy_penalty",
+            "--log-dir",
+            "runs",
+            "--n-trials",
+            "3",
+        ]
+    ]

@@ -2,7 +2,9 @@
 # one entry per task name plus `default:` (used for every task without its own entry).
 # An entry is laid over its preset: presets[preset] <- default <- task entry <- -params.
 # Every key that is not one of rl-zoo's (n_timesteps, policy, policy_kwargs, env_wrapper,
-# callback) or ours (env_kwargs, preset) must be a keyword of ContinuingSAC.__init__.
+# callback, normalize, frame_stack, n_envs: 1 only) or ours (env_kwargs, preset) must be a
+# keyword of ContinuingSAC.__init__. A policy that does not fit the task's observation space
+# (MlpPolicy for a Dict space) is replaced by the one that does (MultiInputPolicy).
 # Read with yaml.safe_load; policy_kwargs strings are parsed as literals, never evaluated.
 
 presets:
