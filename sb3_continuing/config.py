@@ -752,6 +752,21 @@ def _normalize_policy_kwargs(layer: dict[str, Any], where: str) -> dict[str, Any
     return layer
 
 
+def shipped_path(path: str | Path) -> Path:
+    """``path`` itself, or, if a relative path such as ``zoo_configs/sac.yml`` is not there, the
+    shipped file it names (so the README's commands work outside a checkout, after a wheel
+    install).
+
+    :param path: a config path as given on a command line.
+    """
+    path = Path(path)
+    if not path.exists() and not path.is_absolute():
+        for base in (ZOO_CONFIGS.parent, ZOO_CONFIGS):
+            if (base / path).is_file():
+                return base / path
+    return path
+
+
 def default_conf_file(algo: str) -> Path:
     """``zoo_configs/{algo}.yml``."""
     return ZOO_CONFIGS / f"{algo}.yml"
@@ -815,7 +830,7 @@ def load_run_config(
     """
     if algo not in ALGOS:
         raise ConfigError(f"unknown algo {algo!r}; accepted: {', '.join(ALGOS)}")
-    path = Path(conf_file) if conf_file is not None else default_conf_file(algo)
+    path = shipped_path(conf_file) if conf_file is not None else default_conf_file(algo)
     where = str(path)
     data = _require_mapping(load_yaml(path), where)
     presets = _require_mapping(data.pop("presets", None), f"{where}: presets")
@@ -1081,7 +1096,7 @@ def load_experiment(path: str | Path, budget: str = "paper") -> Experiment:
     :param budget: ``smoke``, ``short`` or ``paper``.
     :raises ConfigError: naming the file and key of any problem.
     """
-    path = Path(path)
+    path = shipped_path(path)
     if not path.exists() and not path.suffix and (EXPERIMENTS_DIR / f"{path}.yml").exists():
         path = EXPERIMENTS_DIR / f"{path}.yml"
     where = str(path)
