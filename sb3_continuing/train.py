@@ -7,9 +7,15 @@
     python -m sb3_continuing.train --env ContinuingHopper-reset --algo sac --preset paper \\
         -params learning_starts:5000 "policy_kwargs:dict(net_arch=[64, 64])"
 
-Flags keep rl-baselines3-zoo's names where they exist (``--env``, ``-conf/--conf-file``,
-``--algo``, ``--seed``, ``-n/--n-timesteps``, ``-f/--log-folder`` (alias of ``--log-dir``),
-``-params/--hyperparams``, ``--progress``, ``--eval-freq``, ``--eval-episodes``).
+Flags keep rl-baselines3-zoo's names and meaning where they exist (``--env``,
+``-conf/--conf-file``, ``--algo``, ``--seed``, ``-n/--n-timesteps``, ``-f/--log-folder`` (alias
+of ``--log-dir``), ``-params/--hyperparams`` (a ``policy_kwargs`` value replaces the config's),
+``--progress``, ``--eval-freq``, ``--eval-episodes``, ``-tb/--tensorboard-log``, ``--device``,
+``--env-kwargs``, ``--num-threads``, ``-i/--trained-agent``, ``--save-freq``, ``-optimize``,
+which hands the command line over to :mod:`sb3_continuing.tune`); ``--vec-env subproc`` and
+``--log-interval`` (episodes) are refused with a line that says what to use instead. The
+config keys ``normalize`` and ``frame_stack`` wrap the task in SB3's ``VecNormalize`` (saved
+as ``vecnormalize.pkl``) and ``VecFrameStack``.
 
 Why not rl_zoo3's ``ExperimentManager``: it runs ``policy_kwargs``, ``normalize`` and
 ``monitor_kwargs`` strings through ``eval`` and executes ``.py`` configs
@@ -23,7 +29,7 @@ and the model saved at the end. Each run folder holds
   which :func:`load_run_dir_config` reads back;
 - ``progress.csv`` and TensorBoard event files (``continuing/*``, ``train/*``, ``time/*``);
 - ``hyperparameters.json`` (every constructor setting of the model);
-- ``model.zip``.
+- ``model.zip`` (and ``vecnormalize.pkl`` with ``normalize``).
 
 The run logic is :func:`run_experiment` (importable; the tuner and the sweep call it) and the
 model set-up :func:`build_model`; argument parsing is :func:`parse_args`.
