@@ -17,6 +17,7 @@ import shlex
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import torch as th
 
@@ -27,7 +28,7 @@ from sb3_continuing.train import write_run_files
 
 TASK = "ContinuingReacher-noreset"
 #: The demo's keywords of ContinuingSAC (the authors' step sizes, a short warm-up).
-HYPERPARAMS = {
+HYPERPARAMS: dict[str, Any] = {
     "learning_starts": 500,
     "critic_learning_rate": 1e-3,
     "ent_coef_learning_rate": 1e-3,
