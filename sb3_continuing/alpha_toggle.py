@@ -59,6 +59,15 @@ class AlphaToggle:
             self.window_steps += 1
             self.window_on_steps += int(self.on)
 
+    def follow(self, on: bool) -> None:
+        """One step whose decision was taken elsewhere: with the authors' adaptive target
+        entropy (:mod:`sb3_continuing.adaptive_target_entropy`) its period comparison decides
+        the toggle, and this state only keeps the switch and window counts."""
+        self.switches += int(on != self.on)
+        self.on = bool(on)
+        self.window_steps += 1
+        self.window_on_steps += int(self.on)
+
     def _end_period(self, mean: float) -> None:
         self.previous_mean, self.newest_mean = self.newest_mean, mean
         self.period_sum, self.period_steps = 0.0, 0

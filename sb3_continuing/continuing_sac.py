@@ -81,6 +81,9 @@ from sb3_continuing.suggest import check_keywords
 
 SelfContinuingSAC = TypeVar("SelfContinuingSAC", bound="ContinuingSAC")
 
+#: The temperature's loss: SB3's ``−log α·(log π + H̄)`` or the authors' ``−α·(log π + H̄)``.
+TEMPERATURE_LOSSES: tuple[str, ...] = ("log_alpha", "alpha")
+
 
 class ContinuingSAC(InterventionsMixin, SAC):
     """Soft Actor-Critic for continuing tasks (no terminations, optionally no time-based resets).
@@ -126,6 +129,11 @@ class ContinuingSAC(InterventionsMixin, SAC):
         temperature updates while the newest period's mean reward is ≤ the previous one's.
     :param alpha_tilde: α̃ (paper: 0.02).
     :param alpha_toggle_period: steps per performance period of the toggle (paper: 100).
+    :param adaptive_target_entropy: the authors' ``--adapt_te``: every period ``c`` moves up
+        (the period's mean reward beat the previous one's) or down by 0.0165 in [−0.65, 1],
+        the same comparison decides the toggle, and ``target_entropy = −|A|·c``
+        (:mod:`sb3_continuing.adaptive_target_entropy`); ``None``: on exactly when
+        ``alpha_toggle`` is (the ``authors_code`` preset). Default off (the paper's text).
     :param q_scaled_objective: policy objective ``E[Q/η_Q − α̂·log π/|A|]``; ``None``: on
         exactly when ``alpha_toggle`` is.
     :param rnd_coef: ``c_int`` of online RND (appendix A.1; paper: 0.3, 1, 3); ``None``: off.
@@ -134,7 +142,19 @@ class ContinuingSAC(InterventionsMixin, SAC):
         (paper: 5000, 10000, 20000); ``None``: off.
     :param network_reset_variant: ``"keep_alpha"``, ``"alpha"`` (α ~ U[0.01, 1], not tuned)
         or ``"target_entropy"`` (H̄ ~ U[−|A|, 0.675·|A|]).
+    :param network_reset_scope: ``"networks"`` (the paper's text) or ``"agent"`` (the authors'
+        code: a reset also sets R̄ to 0 and, unless α is drawn, α to 1 with a fresh temperature
+        optimizer; the variants draw α or H̄ at step 0 too).
     :param reward_action_penalty: τ of the reward penalty ``−τ·‖a‖²`` (paper: 1e-5 … 1).
+    :param reward_state_penalty: τ₁ of the authors' state term ``−τ₁·‖s − c‖²`` of the reward
+        penalty, ``c`` the midpoint of the observations' running range (their ``ob_ac_norm``);
+        ``None``: τ₁ = τ, the same weight as the action term. Default 0 (the paper's text).
+    :param policy_delay: TD3's delayed policy update: the actor (and the temperature) are
+        updated on every ``policy_delay``-th gradient step only, and then ``policy_delay``
+        times in a row on its batch, so actor and critic make as many steps (the authors'
+        ``policy_frequency`` 2). Default 1 (SAC).
+    :param temperature_loss: ``"log_alpha"`` (SB3: ``J(α) = −log α·(log π + H̄)``) or
+        ``"alpha"`` (the authors' code: ``−α·(log π + H̄)``, a gradient α times as large).
     :param policy_action_penalty: λ of the policy-loss penalty ``λ·‖a‖₂`` (paper: 1e-6 … 0.1).
     :param policy_objective: ``"sac"``, ``"no_entropy"`` or ``"entropy_only"`` (section 4).
     :param critic_mode: ``"learned"``, ``"fixed"`` (never trained) or ``"reinitialized"``
@@ -192,17 +212,22 @@ class ContinuingSAC(InterventionsMixin, SAC):
         alpha_toggle: bool = False,
         alpha_tilde: float = 0.02,
         alpha_toggle_period: int = 100,
+        adaptive_target_entropy: bool | None = False,
         q_scaled_objective: bool | None = None,
         rnd_coef: float | None = None,
         rnd_kwargs: dict[str, Any] | None = None,
         network_reset_interval: int | None = None,
         network_reset_variant: str = "keep_alpha",
+        network_reset_scope: str = "networks",
         reward_action_penalty: float = 0.0,
+        reward_state_penalty: float | None = 0.0,
         policy_action_penalty: float = 0.0,
         policy_objective: str = "sac",
         critic_mode: str = "learned",
         mu_tilde: float | None = None,
         sigma_tilde: float | None = None,
+        policy_delay: int = 1,
+        temperature_loss: str = "log_alpha",
         _init_setup_model: bool = True,
     ) -> None:
         if not isinstance(log_interval_steps, int) or log_interval_steps <= 0:
@@ -224,6 +249,15 @@ class ContinuingSAC(InterventionsMixin, SAC):
         self.ent_coef_learning_rate = ent_coef_learning_rate
         if not isinstance(fast_update, bool):
             raise TypeError(f"fast_update must be a bool, got {fast_update!r}")
+        if not isinstance(policy_delay, int) or isinstance(policy_delay, bool) or policy_delay < 1:
+            raise ValueError(f"policy_delay must be an int >= 1, got {policy_delay!r}")
+        if temperature_loss not in TEMPERATURE_LOSSES:
+            raise ValueError(
+                f"temperature_loss must be one of {', '.join(TEMPERATURE_LOSSES)}, "
+                f"got {temperature_loss!r}"
+            )
+        self.policy_delay = policy_delay
+        self.temperature_loss = temperature_loss
         self.fast_update = fast_update
         self.step_metrics = StepMetrics()
         self._last_log_step = 0
@@ -269,12 +303,15 @@ class ContinuingSAC(InterventionsMixin, SAC):
             alpha_toggle=alpha_toggle,
             alpha_tilde=alpha_tilde,
             alpha_toggle_period=alpha_toggle_period,
+            adaptive_target_entropy=adaptive_target_entropy,
             q_scaled_objective=q_scaled_objective,
             rnd_coef=rnd_coef,
             rnd_kwargs=rnd_kwargs,
             network_reset_interval=network_reset_interval,
             network_reset_variant=network_reset_variant,
+            network_reset_scope=network_reset_scope,
             reward_action_penalty=reward_action_penalty,
+            reward_state_penalty=reward_state_penalty,
             policy_action_penalty=policy_action_penalty,
             policy_objective=policy_objective,
             critic_mode=critic_mode,
@@ -376,7 +413,8 @@ class ContinuingSAC(InterventionsMixin, SAC):
             reward_ = vec_normalize.get_original_reward()
         else:
             self._last_original_obs, new_obs_, reward_ = self._last_obs, new_obs, reward
-        reward_ = self._learning_reward(reward_, buffer_action)  # − τ·‖a‖² (reward penalty)
+        # − τ·‖a‖² (and − τ₁·‖s − c‖²): the reward penalties
+        reward_ = self._learning_reward(reward_, buffer_action, self._last_original_obs)
 
         _, truncated = reset_kinds(dones, infos)
         next_obs = _copy_obs(new_obs_)
@@ -400,7 +438,12 @@ class ContinuingSAC(InterventionsMixin, SAC):
             buffer_dones(replay_buffer, dones),  # 0: no terminal states (HER: the resets)
             infos,
         )
-        self._average_reward.observe_rewards(reward_)  # R̄ ← (1 − α_R̄)·R̄ + α_R̄·r
+        # R̄ ← (1 − α_R̄)·R̄ + α_R̄·r, with r on the critic's scale: the replay buffer hands the
+        # critic VecNormalize's normalized rewards (norm_reward=True), so R̄ follows those
+        critic_reward = reward_
+        if vec_normalize is not None:
+            critic_reward = vec_normalize.normalize_reward(reward_)
+        self._average_reward.observe_rewards(critic_reward)
         self._observe_learning_reward(reward_)  # the α̃-toggle's performance periods
         self.step_metrics.observe(reward_, new_obs_, dones, infos)
 
@@ -561,10 +604,21 @@ class ContinuingSAC(InterventionsMixin, SAC):
             if self.use_sde:
                 self.actor.reset_noise()
 
-            # Action by the current actor for the sampled state
-            actions_pi, log_prob = self._action_log_prob(replay_data.observations)
-            log_prob = log_prob.reshape(-1, 1)
-            ent_coef = self._entropy_coef_step(log_prob)
+            # TD3's delayed policy update: the actor and the temperature learn on every
+            # policy_delay-th gradient step only, then policy_delay times (the authors' code)
+            actor_updates = (
+                self.policy_delay
+                if (self._n_updates + gradient_step + 1) % self.policy_delay == 0
+                else 0
+            )
+            actions_pi = log_prob = None
+            if actor_updates:
+                # Action by the current actor for the sampled state
+                actions_pi, log_prob = self._action_log_prob(replay_data.observations)
+                log_prob = log_prob.reshape(-1, 1)
+                ent_coef = self._entropy_coef_step(log_prob)
+            else:
+                ent_coef = self._current_ent_coef()
             self._log_train("train/ent_coef", ent_coef)
 
             with th.no_grad():
@@ -580,17 +634,14 @@ class ContinuingSAC(InterventionsMixin, SAC):
                 self.critic.optimizer.step()
             self._after_critic_step(replay_data, current_q_values, target_q_values)
 
-            # fast: the actor loss is back-propagated into the actor only (same actor gradient)
-            with (
-                frozen_parameters(critic_only_parameters(self.critic, self.actor.optimizer))
-                if self.fast_update
-                else nullcontext()
-            ):
-                actor_loss = self._actor_loss(replay_data, actions_pi, log_prob, ent_coef)
-            self._log_train("train/actor_loss", actor_loss)
-            self.actor.optimizer.zero_grad()
-            actor_loss.backward()
-            self.actor.optimizer.step()
+            for repeat in range(actor_updates):
+                if repeat:  # the delay made up for: another temperature and actor step
+                    actions_pi, log_prob = self._action_log_prob(replay_data.observations)
+                    log_prob = log_prob.reshape(-1, 1)
+                    ent_coef = self._entropy_coef_step(log_prob)
+                assert actions_pi is not None
+                assert log_prob is not None
+                self._actor_step(replay_data, actions_pi, log_prob, ent_coef)
 
             if gradient_step % self.target_update_interval == 0:
                 self._update_targets()
@@ -600,21 +651,50 @@ class ContinuingSAC(InterventionsMixin, SAC):
         for key, values in self._train_stats.items():
             self.logger.record(key, float(np.mean(values)))
 
+    def _actor_step(
+        self,
+        replay_data: ReplayBufferSamples,
+        actions_pi: th.Tensor,
+        log_prob: th.Tensor,
+        ent_coef: th.Tensor,
+    ) -> None:
+        """One optimizer step of the actor on the policy loss of :meth:`_actor_loss`."""
+        # fast: the actor loss is back-propagated into the actor only (same actor gradient)
+        with (
+            frozen_parameters(critic_only_parameters(self.critic, self.actor.optimizer))
+            if self.fast_update
+            else nullcontext()
+        ):
+            actor_loss = self._actor_loss(replay_data, actions_pi, log_prob, ent_coef)
+        self._log_train("train/actor_loss", actor_loss)
+        self.actor.optimizer.zero_grad()
+        actor_loss.backward()
+        self.actor.optimizer.step()
+
     # ------------------------------------------------------------------ hooks of `train`
     def _process_batch(self, replay_data: ReplayBufferSamples) -> ReplayBufferSamples:
         """Hook: change a sampled batch before it is used (RND's intrinsic reward, a re-drawn
         critic)."""
         return self._interventions_before_batch(replay_data)
 
-    def _entropy_coef_step(self, log_prob: th.Tensor) -> th.Tensor:
-        """Hook: return α for this step, after optimizing it when it is learned (SAC's rule
-        ``J(α) = E[−α·(log π + H̄)]``)."""
+    def _current_ent_coef(self) -> th.Tensor:
+        """α now, detached (so the other losses do not move it; softlearning issue 60)."""
         if self.ent_coef_optimizer is None or self.log_ent_coef is None:
             return self.ent_coef_tensor
-        # Detach so the other losses do not move α (softlearning issue 60).
-        ent_coef = th.exp(self.log_ent_coef.detach())
+        return th.exp(self.log_ent_coef.detach())
+
+    def _entropy_coef_step(self, log_prob: th.Tensor) -> th.Tensor:
+        """Hook: return α for this step, after optimizing it when it is learned (SAC's rule
+        ``J(α) = E[−log α·(log π + H̄)]``, or the authors' ``E[−α·(log π + H̄)]`` with
+        ``temperature_loss="alpha"``)."""
+        ent_coef = self._current_ent_coef()
+        if self.ent_coef_optimizer is None or self.log_ent_coef is None:
+            return ent_coef
         assert isinstance(self.target_entropy, float)
-        ent_coef_loss = -(self.log_ent_coef * (log_prob + self.target_entropy).detach()).mean()
+        weight = self.log_ent_coef  # J(α) = −log α·(log π + H̄), or −α·(log π + H̄) below
+        if self.temperature_loss == "alpha":
+            weight = self.log_ent_coef.exp()
+        ent_coef_loss = -(weight * (log_prob + self.target_entropy).detach()).mean()
         self._log_train("train/ent_coef_loss", ent_coef_loss)
         if self._ent_coef_update_enabled():
             self.ent_coef_optimizer.zero_grad()

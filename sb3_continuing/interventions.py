@@ -10,6 +10,8 @@ their state as explicit attributes of the model (saved and loaded with it), and 
 state attribute         what                                           saved as
 ======================= ============================================== ====================
 ``alpha_toggle_state``  ``AlphaToggle``: period sums, last means, on    model data
+``target_entropy_``     ``AdaptiveTargetEntropy``: c, period, last mean  model data
+``adapter``
 ``q_scale``             ``QScale``: η_Q                                 model data
 ``rnd``                 ``RND``: nets, normalizers, optimizer           torch state dicts
 ``network_reset_state`` ``NetworkReset``: next reset step, generator    model data
@@ -28,6 +30,7 @@ from gymnasium import spaces
 from stable_baselines3.common.preprocessing import get_action_dim
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
+from sb3_continuing.adaptive_target_entropy import AdaptiveTargetEntropy
 from sb3_continuing.alpha_toggle import AlphaToggle, check_alpha_toggle_args
 from sb3_continuing.diagnostics import (
     check_critic_mode,
@@ -36,15 +39,17 @@ from sb3_continuing.diagnostics import (
     reinitialize_critic_,
 )
 from sb3_continuing.network_reset import (
+    NETWORK_RESET_SCOPES,
     NetworkReset,
     check_network_reset_args,
+    draw_variant_,
     reset_networks,
     resettable_layers,
 )
 from sb3_continuing.policy_objective import check_policy_objective, policy_loss
 from sb3_continuing.q_scaling import QScale
 from sb3_continuing.rnd import RND, rnd_settings
-from wrappers.action_penalty import action_penalty, check_tau
+from wrappers.action_penalty import ObservationRange, action_penalty, check_tau
 
 if TYPE_CHECKING:
     from stable_baselines3.common.noise import ActionNoise
@@ -135,12 +140,15 @@ class InterventionsMixin:
         alpha_toggle: bool,
         alpha_tilde: float,
         alpha_toggle_period: int,
+        adaptive_target_entropy: bool | None,
         q_scaled_objective: bool | None,
         rnd_coef: float | None,
         rnd_kwargs: dict[str, Any] | None,
         network_reset_interval: int | None,
         network_reset_variant: str,
+        network_reset_scope: str,
         reward_action_penalty: float,
+        reward_state_penalty: float | None,
         policy_action_penalty: float,
         policy_objective: str,
         critic_mode: str,
@@ -151,6 +159,18 @@ class InterventionsMixin:
         if not isinstance(alpha_toggle, bool):
             raise TypeError(f"alpha_toggle must be a bool, got {alpha_toggle!r}")
         check_alpha_toggle_args(alpha_tilde, alpha_toggle_period)
+        if adaptive_target_entropy is not None and not isinstance(adaptive_target_entropy, bool):
+            raise TypeError(
+                "adaptive_target_entropy must be None (with the α̃-toggle) or a bool, "
+                f"got {adaptive_target_entropy!r}"
+            )
+        if network_reset_scope not in NETWORK_RESET_SCOPES:
+            raise ValueError(
+                f"network_reset_scope must be one of {', '.join(NETWORK_RESET_SCOPES)}, "
+                f"got {network_reset_scope!r}"
+            )
+        if reward_state_penalty is not None:
+            check_tau(reward_state_penalty, "reward_state_penalty")
         if q_scaled_objective is not None and not isinstance(q_scaled_objective, bool):
             raise TypeError(
                 f"q_scaled_objective must be None or a bool, got {q_scaled_objective!r}"
@@ -170,7 +190,9 @@ class InterventionsMixin:
         self.alpha_tilde = float(alpha_tilde)
         self.alpha_toggle_period = int(alpha_toggle_period)
         self.q_scaled_objective = q_scaled_objective
+        self.adaptive_target_entropy = adaptive_target_entropy
         self.alpha_toggle_state: AlphaToggle | None = None
+        self.target_entropy_adapter: AdaptiveTargetEntropy | None = None
         self.q_scale: QScale | None = None
         self.rnd_coef: float | None = None
         self.rnd_kwargs = dict(rnd_kwargs) if rnd_kwargs else None
@@ -178,7 +200,12 @@ class InterventionsMixin:
         self.network_reset_interval: int | None = None
         self.network_reset_variant = network_reset_variant
         self.network_reset_state: NetworkReset | None = None
+        self.network_reset_scope = network_reset_scope
         self.reward_action_penalty = check_tau(reward_action_penalty, "reward_action_penalty")
+        self.reward_state_penalty = (
+            None if reward_state_penalty is None else float(reward_state_penalty)
+        )
+        self.observation_range: ObservationRange | None = None
         self.policy_action_penalty = check_tau(policy_action_penalty, "policy_action_penalty")
         self.policy_objective = policy_objective
         self.critic_mode = critic_mode
@@ -189,6 +216,7 @@ class InterventionsMixin:
         if alpha_toggle:
             self.enable_alpha_toggle(alpha_tilde, alpha_toggle_period)
         self._sync_q_scale()
+        self._sync_target_entropy_adapter()
         if rnd_coef is not None:
             self.rnd_coef = float(rnd_coef)  # the networks are built by _setup_model
         if network_reset_interval is not None:
@@ -198,6 +226,9 @@ class InterventionsMixin:
         super()._setup_model()  # type: ignore[misc]
         if self.network_reset_state is not None:
             self._check_resettable()
+            self._draw_at_start()
+        if self.target_entropy_adapter is not None:
+            self._apply_adaptive_target_entropy()
         if self.rnd_coef is not None:
             self.rnd = self._new_rnd(self.rnd_kwargs)
 
@@ -223,6 +254,7 @@ class InterventionsMixin:
         self.alpha_toggle = True
         self.alpha_tilde, self.alpha_toggle_period = float(alpha_tilde), int(period)
         self._sync_q_scale()
+        self._sync_target_entropy_adapter()
         self._on_intervention_enabled()
         return self.alpha_toggle_state
 
@@ -232,6 +264,35 @@ class InterventionsMixin:
             self.q_scale = QScale()
         elif not q_scaled:
             self.q_scale = None
+
+    def _sync_target_entropy_adapter(self) -> None:
+        """Create the adaptive target entropy's state when it is on (``True``, or ``None`` with
+        the α̃-toggle); an existing state keeps its coefficient, a new period its length."""
+        on = self.adaptive_target_entropy
+        if on is None:
+            on = self.alpha_toggle
+        if not on:
+            self.target_entropy_adapter = None
+            return
+        if self.network_reset_state is not None:
+            _check_one_target_entropy_owner(self.network_reset_variant)
+        if self.target_entropy_adapter is None:
+            self.target_entropy_adapter = AdaptiveTargetEntropy(1, self.alpha_toggle_period)
+        else:
+            self.target_entropy_adapter.configure(self.alpha_toggle_period)
+        if getattr(self, "actor", None) is not None:
+            self._apply_adaptive_target_entropy()
+
+    def _apply_adaptive_target_entropy(self) -> None:
+        """``model.target_entropy = H̄ = −|A|·c`` (needs a learned temperature)."""
+        assert self.target_entropy_adapter is not None
+        if self.log_ent_coef is None:
+            raise ValueError(
+                "adaptive_target_entropy needs a learned temperature (ent_coef='auto'), "
+                f"got ent_coef={getattr(self, 'ent_coef', None)!r}"
+            )
+        action_dim = get_action_dim(self.action_space)
+        self.target_entropy = float(self.target_entropy_adapter.target_entropy(action_dim)[0])
 
     def enable_rnd(self, coef: float = 1.0, rnd_kwargs: dict[str, Any] | None = None) -> RND:
         """Turn on online RND (appendix A.1) with intrinsic reward coefficient ``c_int = coef``.
@@ -269,7 +330,11 @@ class InterventionsMixin:
         :param variant: ``"keep_alpha"``, ``"alpha"`` (α ~ U[0.01, 1], not auto-tuned) or
             ``"target_entropy"`` (H̄ ~ U[−|A|, 0.675·|A|], auto-tuned).
         """
-        if getattr(self, "actor", None) is not None:
+        check_network_reset_args(interval, variant)
+        if self.target_entropy_adapter is not None:
+            _check_one_target_entropy_owner(variant)
+        set_up = getattr(self, "actor", None) is not None
+        if set_up:
             self._check_resettable()
         if self.network_reset_state is None:
             self.network_reset_state = NetworkReset(
@@ -278,21 +343,50 @@ class InterventionsMixin:
         else:
             self.network_reset_state.configure(interval, variant, self.num_timesteps)
         self.network_reset_interval, self.network_reset_variant = int(interval), variant
+        if set_up:
+            self._draw_at_start()
         self._on_intervention_enabled()
         return self.network_reset_state
 
     # ------------------------------------------------------------------ collecting experience
-    def _learning_reward(self, rewards: np.ndarray, buffer_actions: np.ndarray) -> np.ndarray:
-        """The reward the agent learns from: ``r − τ·‖a‖²`` with the reward action penalty."""
-        if not self.reward_action_penalty:
+    def _learning_reward(
+        self, rewards: np.ndarray, buffer_actions: np.ndarray, observations: Any = None
+    ) -> np.ndarray:
+        """The reward the agent learns from: ``r − τ·‖a‖²`` with the reward action penalty,
+        and ``− τ₁·‖s − c‖²`` with the authors' state term (``reward_state_penalty``; ``s``
+        the observation the action was taken in, ``c`` the midpoint of the observations'
+        running range)."""
+        tau_s = self._reward_state_tau()
+        if not (self.reward_action_penalty or tau_s):
             return rewards
         penalty = action_penalty(buffer_actions, self.reward_action_penalty)
+        if tau_s and observations is not None:
+            if not isinstance(observations, np.ndarray):
+                raise TypeError("reward_state_penalty needs a Box observation space")
+            if self.observation_range is None:
+                self.observation_range = ObservationRange(int(np.prod(observations.shape[1:])))
+            penalty = penalty + self.observation_range.penalty(observations, tau_s)
         return (np.asarray(rewards, dtype=np.float64) + penalty).astype(np.float32)
 
+    def _reward_state_tau(self) -> float:
+        """τ₁ of the state term: ``reward_state_penalty``, or τ when it is ``None``."""
+        if self.reward_state_penalty is None:
+            return self.reward_action_penalty
+        return self.reward_state_penalty
+
     def _observe_learning_reward(self, rewards: np.ndarray) -> None:
-        """Feed the α̃-toggle's performance periods."""
-        if self.alpha_toggle_state is not None:
-            self.alpha_toggle_state.observe_rewards(rewards)
+        """Feed the α̃-toggle's performance periods, or the adaptive target entropy's (which
+        then decides the toggle and moves ``target_entropy``)."""
+        adapter = self.target_entropy_adapter
+        if adapter is None:
+            if self.alpha_toggle_state is not None:
+                self.alpha_toggle_state.observe_rewards(rewards)
+            return
+        for r in np.asarray(rewards, dtype=np.float64).ravel():
+            if adapter.observe(np.array([r])):
+                self._apply_adaptive_target_entropy()
+            if self.alpha_toggle_state is not None:
+                self.alpha_toggle_state.follow(bool(adapter.toggle_on[0]))
 
     def _sample_action(
         self,
@@ -317,8 +411,17 @@ class InterventionsMixin:
         schedule = self.network_reset_state
         if schedule is None or not schedule.due(self.num_timesteps):
             return
-        reset_networks(self, schedule)
+        reset_networks(self, schedule, scope=self.network_reset_scope)
         schedule.advance(self.num_timesteps)
+
+    def _draw_at_start(self) -> None:
+        """With ``network_reset_scope="agent"`` the variants' α or H̄ are drawn at step 0 as
+        well (the authors build the agent, draw included, before the first step); once."""
+        schedule = self.network_reset_state
+        if schedule is None or self.network_reset_scope != "agent" or schedule.drawn_at_start:
+            return
+        draw_variant_(self, schedule)
+        schedule.drawn_at_start = True
 
     def _intervention_window_metrics(self) -> dict[str, float]:
         """``continuing/*`` values of the logging window that ends now."""
@@ -327,6 +430,8 @@ class InterventionsMixin:
             metrics["continuing/toggle_on"] = self.alpha_toggle_state.pop_window_fraction()
         if self.network_reset_state is not None:
             metrics["continuing/network_resets"] = float(self.network_reset_state.resets_done)
+        if self.target_entropy_adapter is not None:
+            metrics["train/target_entropy"] = float(self.target_entropy)
         return metrics
 
     # ------------------------------------------------------------------ training
@@ -336,7 +441,7 @@ class InterventionsMixin:
         if self.critic_mode == "reinitialized":
             reinitialize_critic_(self)
         self._batch_intrinsic_reward = None
-        if self.rnd is not None:
+        if self.rnd is not None and not self.rnd.warm_up(replay_data.observations):
             r_int = self.rnd.intrinsic_reward(replay_data.observations)  # normalized r_int(sᵢ)
             self._batch_intrinsic_reward = r_int
             self._log_train("train/intrinsic_reward", r_int.mean())
@@ -403,3 +508,11 @@ class InterventionsMixin:
 def _check_rnd_coef(coef: Any) -> None:
     if isinstance(coef, bool) or not isinstance(coef, (int, float)) or not coef > 0:
         raise ValueError(f"rnd_coef (c_int) must be a positive float or None, got {coef!r}")
+
+
+def _check_one_target_entropy_owner(network_reset_variant: str) -> None:
+    if network_reset_variant == "target_entropy":
+        raise ValueError(
+            "adaptive_target_entropy and network_reset_variant='target_entropy' both set the "
+            "target entropy; use one of them"
+        )

@@ -15,6 +15,14 @@ reset-α)                     value until the first reset)
 (network reset-H)
 ============================ =================================================================
 
+``network_reset_scope`` says what else a reset renews. ``"networks"`` (the paper's text): the
+above only. ``"agent"`` (the authors' code, ``robot/sim/sac_continuous_action_original.py``,
+``initialize_agent`` at lines 255–301, called at line 552): their reset builds a new agent, and
+R̄ lives on the actor object, so R̄ goes back to 0; for ``"keep_alpha"`` and
+``"target_entropy"`` also ``log α = 0`` (α = 1) with a fresh temperature optimizer; and the
+variants' α or H̄ are drawn at step 0 as well (the agent is built with its draw before the
+first step).
+
 Re-initialization is in place (``reset_parameters()`` of every layer, the same initializer
 that built it), so every reference to the networks and optimizers stays valid.
 :class:`NetworkReset` is plain Python state (the next reset step and its own random generator),
@@ -30,6 +38,7 @@ import torch as th
 from torch import nn
 
 NETWORK_RESET_VARIANTS: tuple[str, ...] = ("keep_alpha", "alpha", "target_entropy")
+NETWORK_RESET_SCOPES: tuple[str, ...] = ("networks", "agent")
 ALPHA_RANGE: tuple[float, float] = (0.01, 1.0)
 TARGET_ENTROPY_RANGE: tuple[float, float] = (-1.0, 0.675)  # × |A|
 
@@ -109,6 +118,7 @@ class NetworkReset:
         self.next_reset_step = int(start_step) + self.interval
         self.resets_done = 0
         self.rng = np.random.default_rng(seed)
+        self.drawn_at_start = False  # scope "agent": the variant's draw of step 0 is done
 
     def due(self, num_timesteps: int) -> bool:
         """Whether a reset is due at step ``num_timesteps``."""
@@ -137,23 +147,44 @@ class NetworkReset:
         self.interval, self.variant = int(interval), variant
 
 
-def reset_networks(model: Any, schedule: NetworkReset) -> dict[str, float]:
+def reset_networks(model: Any, schedule: NetworkReset, scope: str = "networks") -> dict[str, float]:
     """Re-initialize ``model``'s actor and critics (SB3 ``SAC`` attributes) as ``schedule`` says.
 
     Actor and critics get new parameters and cleared optimizers, the target critics a copy of
-    the new critics; then α or H̄ is re-drawn for the ``"alpha"`` / ``"target_entropy"``
-    variants.
+    the new critics; with ``scope="agent"`` R̄ is set to 0 and, unless α is drawn, α to 1 with
+    a cleared temperature optimizer; then α or H̄ is re-drawn for the ``"alpha"`` /
+    ``"target_entropy"`` variants.
 
-    :param model: a :class:`~stable_baselines3.SAC` (or subclass) instance.
+    :param model: a :class:`~stable_baselines3.SAC` (or subclass) instance (``r_bar`` is set
+        with ``scope="agent"``).
     :param schedule: the reset schedule (its generator draws α or H̄).
+    :param scope: one of :data:`NETWORK_RESET_SCOPES`.
     :return: what was drawn (``{"alpha": ...}``, ``{"target_entropy": ...}`` or ``{}``).
     """
+    if scope not in NETWORK_RESET_SCOPES:
+        raise ValueError(
+            f"network_reset_scope must be one of {', '.join(NETWORK_RESET_SCOPES)}, got {scope!r}"
+        )
     resettable_layers(model.critic, "critic")  # both checked before either changes
     reinitialize_(model.actor, "actor")
     reinitialize_(model.critic, "critic")
     model.critic_target.load_state_dict(model.critic.state_dict())
     clear_optimizer_(model.actor.optimizer)
     clear_optimizer_(model.critic.optimizer)
+    if scope == "agent":
+        model.r_bar = 0.0  # the authors' R̄ is an attribute of the re-created actor
+        if schedule.variant != "alpha" and model.log_ent_coef is not None:
+            set_alpha_(model, 1.0)  # log α = 0
+            clear_optimizer_(model.ent_coef_optimizer)
+    return draw_variant_(model, schedule)
+
+
+def draw_variant_(model: Any, schedule: NetworkReset) -> dict[str, float]:
+    """Draw α (``"alpha"``) or H̄ (``"target_entropy"``) into ``model``; nothing for
+    ``"keep_alpha"``.
+
+    :return: what was drawn (``{"alpha": ...}``, ``{"target_entropy": ...}`` or ``{}``).
+    """
     drawn: dict[str, float] = {}
     if schedule.variant == "alpha":
         alpha = schedule.draw_alpha()

@@ -11,6 +11,14 @@ and ``activation_fn`` keep their meaning):
 
 The critic (and its target) is normalized; with ``norm_actor=True`` the actor too.
 
+Two settings of the authors' code (``robot/sim/sac_continuous_action_original.py`` of
+``homayoonfarrahi/embodiment-resets-study``), also ``policy_kwargs``, off by default:
+
+- ``layer_norm_affine=False``: layer norm without learnable scale and shift (their
+  ``ln_elementwise_affine`` is False by default, lines 104, 152–153, 186–188).
+- ``squash_log_std=True``: the actor's log-std is ``−5 + ½·(2 − (−5))·(tanh(x) + 1)``, in
+  [−5, 2] (lines 172–173, 211–213), where SB3 clamps ``x`` to [−20, 2].
+
 >>> from sb3_continuing import ContinuingSAC, make_env
 >>> model = ContinuingSAC(
 ...     "MlpPolicy",
@@ -44,6 +52,31 @@ from stable_baselines3.sac.policies import Actor, SACPolicy
 from torch import nn
 
 NET_NORMS: tuple[str, ...] = ("layer", "pnorm")
+#: The bounds of the authors' tanh-squashed log-std (their ``LOG_STD_MIN``, ``LOG_STD_MAX``).
+SQUASHED_LOG_STD_RANGE: tuple[float, float] = (-5.0, 2.0)
+
+
+class SquashedLogStd(nn.Module):
+    """``low + ½·(high − low)·(tanh(x) + 1)``: any pre-activation into ``[low, high]``.
+
+    >>> SquashedLogStd()(th.tensor([-1e9, 0.0, 1e9]))
+    tensor([-5.0000, -1.5000,  2.0000])
+
+    :param low: the lower bound (authors: −5).
+    :param high: the upper bound (authors: 2).
+    """
+
+    def __init__(
+        self, low: float = SQUASHED_LOG_STD_RANGE[0], high: float = SQUASHED_LOG_STD_RANGE[1]
+    ) -> None:
+        super().__init__()
+        self.low, self.high = float(low), float(high)
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        return self.low + 0.5 * (self.high - self.low) * (th.tanh(x) + 1.0)
+
+    def extra_repr(self) -> str:
+        return f"low={self.low}, high={self.high}"
 
 
 class PNorm(nn.Module):
@@ -75,7 +108,7 @@ def check_net_norm(net_norm: str | None) -> None:
 
 
 def normalize_mlp(
-    mlp: nn.Sequential, net_norm: str | None, has_output_layer: bool
+    mlp: nn.Sequential, net_norm: str | None, has_output_layer: bool, affine: bool = True
 ) -> nn.Sequential:
     """Insert the normalization layers of ``net_norm`` into an SB3 ``create_mlp`` network.
 
@@ -83,6 +116,8 @@ def normalize_mlp(
         ``has_output_layer``).
     :param net_norm: ``None`` (returned unchanged), ``"layer"`` or ``"pnorm"``.
     :param has_output_layer: whether the last ``Linear`` is an output layer (not normalized).
+    :param affine: layer norm with learnable scale and shift (PyTorch's
+        ``elementwise_affine``).
     :return: a new ``Sequential`` sharing ``mlp``'s linear layers.
     """
     check_net_norm(net_norm)
@@ -97,7 +132,7 @@ def normalize_mlp(
     for i, module in enumerate(modules):
         out.append(module)
         if net_norm == "layer" and i in hidden_idx:
-            out.append(nn.LayerNorm(module.out_features))
+            out.append(nn.LayerNorm(module.out_features, elementwise_affine=affine))
     if net_norm == "pnorm":
         # after the activation of the last hidden layer
         last_hidden_act = hidden_idx[-1] + 1
@@ -114,6 +149,10 @@ class ContinuingSACPolicy(SACPolicy):
     :param net_norm: ``None`` (SB3's networks), ``"layer"`` (LayerNorm on every hidden
         pre-activation) or ``"pnorm"`` (last hidden layer's output divided by its l2 norm).
     :param norm_actor: normalize the actor too (default: only the critics and their targets).
+    :param layer_norm_affine: layer norm with learnable scale and shift (default, PyTorch's);
+        ``False``: without, as in the authors' code.
+    :param squash_log_std: the actor's log-std squashed by tanh into [−5, 2] (the authors'
+        code) instead of SB3's clamp to [−20, 2].
     """
 
     def __init__(
@@ -136,12 +175,23 @@ class ContinuingSACPolicy(SACPolicy):
         share_features_extractor: bool = False,
         net_norm: str | None = None,
         norm_actor: bool = False,
+        layer_norm_affine: bool = True,
+        squash_log_std: bool = False,
     ) -> None:
         check_net_norm(net_norm)
-        if not isinstance(norm_actor, bool):
-            raise TypeError(f"norm_actor must be a bool, got {norm_actor!r}")
+        for name, flag in (
+            ("norm_actor", norm_actor),
+            ("layer_norm_affine", layer_norm_affine),
+            ("squash_log_std", squash_log_std),
+        ):
+            if not isinstance(flag, bool):
+                raise TypeError(f"{name} must be a bool, got {flag!r}")
+        if squash_log_std and use_sde:
+            raise ValueError("squash_log_std=True needs use_sde=False (gSDE has no log-std layer)")
         self.net_norm = net_norm
         self.norm_actor = norm_actor
+        self.layer_norm_affine = layer_norm_affine
+        self.squash_log_std = squash_log_std
         super().__init__(
             observation_space,
             action_space,
@@ -164,8 +214,14 @@ class ContinuingSACPolicy(SACPolicy):
     def make_actor(self, features_extractor: BaseFeaturesExtractor | None = None) -> Actor:
         actor = super().make_actor(features_extractor)
         if self.norm_actor and self.net_norm is not None:
-            latent_pi = normalize_mlp(actor.latent_pi, self.net_norm, has_output_layer=False)
+            latent_pi = normalize_mlp(
+                actor.latent_pi, self.net_norm, False, affine=self.layer_norm_affine
+            )
             actor.latent_pi = latent_pi.to(self.device)
+        if self.squash_log_std:
+            # log σ = −5 + ½·7·(tanh(x) + 1); SB3's clamp to [−20, 2] after it changes nothing
+            assert isinstance(actor.log_std, nn.Module)  # use_sde=False: a Linear layer
+            actor.log_std = nn.Sequential(actor.log_std, SquashedLogStd())
         return actor
 
     def make_critic(
@@ -176,7 +232,7 @@ class ContinuingSACPolicy(SACPolicy):
             q_networks: list[nn.Module] = []
             for idx, q_net in enumerate(critic.q_networks):
                 assert isinstance(q_net, nn.Sequential)
-                new_q_net = normalize_mlp(q_net, self.net_norm, has_output_layer=True)
+                new_q_net = normalize_mlp(q_net, self.net_norm, True, affine=self.layer_norm_affine)
                 critic.add_module(f"qf{idx}", new_q_net.to(self.device))
                 q_networks.append(new_q_net)
             critic.q_networks = q_networks
@@ -184,7 +240,12 @@ class ContinuingSACPolicy(SACPolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(net_norm=self.net_norm, norm_actor=self.norm_actor)
+        data.update(
+            net_norm=self.net_norm,
+            norm_actor=self.norm_actor,
+            layer_norm_affine=self.layer_norm_affine,
+            squash_log_std=self.squash_log_std,
+        )
         return data
 
     def set_training_mode(self, mode: bool) -> None:
@@ -246,6 +307,8 @@ class ContinuingCnnPolicy(ContinuingSACPolicy):
         share_features_extractor: bool = False,
         net_norm: str | None = None,
         norm_actor: bool = False,
+        layer_norm_affine: bool = True,
+        squash_log_std: bool = False,
     ) -> None:
         super().__init__(
             observation_space,
@@ -266,6 +329,8 @@ class ContinuingCnnPolicy(ContinuingSACPolicy):
             share_features_extractor,
             net_norm,
             norm_actor,
+            layer_norm_affine,
+            squash_log_std,
         )
 
 
@@ -292,6 +357,8 @@ class ContinuingMultiInputPolicy(ContinuingSACPolicy):
         share_features_extractor: bool = False,
         net_norm: str | None = None,
         norm_actor: bool = False,
+        layer_norm_affine: bool = True,
+        squash_log_std: bool = False,
     ) -> None:
         super().__init__(
             observation_space,
@@ -312,6 +379,8 @@ class ContinuingMultiInputPolicy(ContinuingSACPolicy):
             share_features_extractor,
             net_norm,
             norm_actor,
+            layer_norm_affine,
+            squash_log_std,
         )
 
 

@@ -12,6 +12,13 @@ learned predictor ``f_ψ`` (4 hidden layers). For every sampled mini-batch:
    ``J(ψ) = Σᵢ mᵢ·l(ψ, s′ᵢ) / max(Σᵢ mᵢ, 1)``, ``l(ψ, s′) = ‖f_ψ(s′) − f̄(s′)‖²/|S|``,
    ``mᵢ ~ Bernoulli(0.25)``.
 
+Two settings of the authors' code (``robot/sim/sac_continuous_action_rnd.py`` of
+``homayoonfarrahi/embodiment-resets-study``, lines 572–584), ``rnd_kwargs`` keys, off by
+default: ``reward_normalization="std"`` divides the intrinsic reward by the running standard
+deviation only (no mean subtracted, as CleanRL's PPO-RND), and ``obs_warmup_steps=50`` spends
+the first 50 gradient steps on the state statistics alone (no intrinsic reward, no predictor
+step), as PPO-RND warms up its observation normalizer.
+
 :class:`RND` is a ``torch.nn.Module``: networks, normalizers (buffers) and the predictor's
 optimizer (``rnd.optimizer``) are saved with the model's state dicts.
 """
@@ -31,7 +38,12 @@ RND_DEFAULTS: dict[str, Any] = dict(
     predictor_layers=4,
     learning_rate=3e-4,
     update_proportion=0.25,
+    reward_normalization="mean_std",
+    obs_warmup_steps=0,
 )
+#: How the intrinsic reward is normalized: the paper's text (mean and standard deviation) or
+#: the authors' code (standard deviation only).
+REWARD_NORMALIZATIONS: tuple[str, ...] = ("mean_std", "std")
 
 
 def rnd_settings(rnd_kwargs: dict[str, Any] | None) -> dict[str, Any]:
@@ -51,6 +63,14 @@ def rnd_settings(rnd_kwargs: dict[str, Any] | None) -> dict[str, Any]:
         raise ValueError(
             f"rnd_kwargs['learning_rate'] must be positive, got {settings['learning_rate']!r}"
         )
+    if settings["reward_normalization"] not in REWARD_NORMALIZATIONS:
+        raise ValueError(
+            f"rnd_kwargs['reward_normalization'] must be one of {', '.join(REWARD_NORMALIZATIONS)}"
+            f", got {settings['reward_normalization']!r}"
+        )
+    warmup = settings["obs_warmup_steps"]
+    if not isinstance(warmup, int) or isinstance(warmup, bool) or warmup < 0:
+        raise ValueError(f"rnd_kwargs['obs_warmup_steps'] must be an int >= 0, got {warmup!r}")
     if not 0.0 < float(settings["update_proportion"]) <= 1.0:
         raise ValueError(
             "rnd_kwargs['update_proportion'] must be in (0, 1], "
@@ -103,6 +123,10 @@ class RunningMeanStd(nn.Module):
         std = th.sqrt(self.var + eps).to(x.dtype)
         return (x - mean) / std
 
+    def scale(self, x: th.Tensor, eps: float = 1e-8) -> th.Tensor:
+        """``x / sqrt(var + eps)`` in ``x``'s dtype (no mean subtracted)."""
+        return x / th.sqrt(self.var + eps).to(x.dtype)
+
 
 class RND(nn.Module):
     """Target, predictor, normalizers and predictor optimizer of online RND.
@@ -114,7 +138,13 @@ class RND(nn.Module):
     :param predictor_layers: hidden layers of the predictor (paper: 4).
     :param learning_rate: Adam step size of the predictor (paper: 3e-4).
     :param update_proportion: ``p^upd``, the Bernoulli mask probability (paper: 0.25).
+    :param reward_normalization: ``"mean_std"`` (the paper's text) or ``"std"`` (the authors'
+        code: divided by the running standard deviation only).
+    :param obs_warmup_steps: gradient steps at the start that only update the state statistics
+        (authors: 50).
     """
+
+    warmup_done: th.Tensor
 
     def __init__(
         self,
@@ -125,10 +155,15 @@ class RND(nn.Module):
         predictor_layers: int = 4,
         learning_rate: float = 3e-4,
         update_proportion: float = 0.25,
+        reward_normalization: str = "mean_std",
+        obs_warmup_steps: int = 0,
     ) -> None:
         super().__init__()
         self.obs_dim = obs_dim
         self.update_proportion = float(update_proportion)
+        self.reward_normalization = reward_normalization
+        self.obs_warmup_steps = int(obs_warmup_steps)
+        self.register_buffer("warmup_done", th.tensor(0, dtype=th.int64))  # saved with the nets
         self.target = nn.Sequential(
             *create_mlp(obs_dim, output_dim, [hidden_dim] * target_layers, nn.ReLU)
         )
@@ -142,6 +177,13 @@ class RND(nn.Module):
         # diagnostics of the last batch (not state: recomputed every batch)
         self.last_update_fraction = 0.0
         self.last_loss = 0.0
+
+    def _load_from_state_dict(
+        self, state_dict: Any, prefix: str, *args: Any, **kwargs: Any
+    ) -> None:
+        # a model saved before the warm-up counter existed had no warm-up: count it as done
+        state_dict.setdefault(f"{prefix}warmup_done", th.tensor(self.obs_warmup_steps))
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
 
     def raw_intrinsic_reward(self, obs: th.Tensor) -> th.Tensor:
         """``½‖f_ψ(s) − f̄(s)‖²`` of normalized states, shape ``(batch, 1)``, no gradient."""
@@ -160,7 +202,18 @@ class RND(nn.Module):
         r_int = self.raw_intrinsic_reward(obs)
         if update_stats:
             self.reward_stats.update(r_int.reshape(-1))
+        if self.reward_normalization == "std":
+            return self.reward_stats.scale(r_int)
         return self.reward_stats.normalize(r_int)
+
+    def warm_up(self, obs: th.Tensor) -> bool:
+        """During the first ``obs_warmup_steps`` batches: add ``obs`` to the state statistics
+        and return ``True`` (the batch gets no intrinsic reward and the predictor no step)."""
+        if int(self.warmup_done) >= self.obs_warmup_steps:
+            return False
+        self.obs_stats.update(obs.reshape(obs.shape[0], -1))
+        self.warmup_done += 1
+        return True
 
     def predictor_loss(self, next_obs: th.Tensor, mask: th.Tensor) -> th.Tensor:
         """``Σ mᵢ·‖f_ψ(s′ᵢ) − f̄(s′ᵢ)‖²/|S| / max(Σ mᵢ, 1)`` (appendix A.1, J(ψ))."""

@@ -43,6 +43,37 @@ def action_penalty(unit_actions: np.ndarray, tau: float) -> np.ndarray:
     return -float(tau) * np.square(a).sum(axis=-1)
 
 
+class ObservationRange:
+    """Running per-dimension minimum and maximum of the observations seen so far, and the state
+    term of the authors' reward penalty (their ``ob_ac_norm``), plain numpy state.
+
+    The penalty of a state ``s`` is ``−τ·‖s − c‖²₂`` with ``c = (min + max)/2`` of every
+    observation so far, ``s`` included (``robot/sim/sac_continuous_action_original.py``,
+    lines 476–481 of ``homayoonfarrahi/embodiment-resets-study``).
+
+    >>> obs_range = ObservationRange(2)
+    >>> obs_range.penalty(np.array([[0.0, 2.0]]), tau=0.5)  # c = s: nothing to pay
+    array([-0.])
+    >>> obs_range.penalty(np.array([[2.0, 2.0]]), tau=0.5)  # c = (1, 2): −0.5·1²
+    array([-0.5])
+
+    :param dim: the size of a (flattened) observation.
+    """
+
+    def __init__(self, dim: int) -> None:
+        self.low = np.full(dim, np.inf)
+        self.high = np.full(dim, -np.inf)
+
+    def penalty(self, observations: np.ndarray, tau: float) -> np.ndarray:
+        """Widen the range with ``observations`` (one row per environment), then return
+        ``−τ·‖s − c‖²₂`` of each row."""
+        obs = np.asarray(observations, dtype=np.float64).reshape(len(observations), -1)
+        self.low = np.minimum(self.low, obs.min(axis=0))
+        self.high = np.maximum(self.high, obs.max(axis=0))
+        center = (self.high + self.low) / 2.0
+        return -float(tau) * np.square(obs - center).sum(axis=-1)
+
+
 def check_tau(tau: Any, name: str = "tau") -> float:
     """``tau`` as a float; ``ValueError`` unless it is a finite number ``>= 0``."""
     if isinstance(tau, bool) or not isinstance(tau, (int, float, np.floating)):
