@@ -1081,7 +1081,9 @@ def _fmt(value: Any) -> str:
     return f"{value:g}" if isinstance(value, float) else str(value)
 
 
-def load_experiment(path: str | Path, budget: str = "paper") -> Experiment:
+def load_experiment(
+    path: str | Path, budget: str = "paper", preset: str | None = None
+) -> Experiment:
     """Read an experiment file at a budget.
 
     An experiment file has ``figure`` (the paper's label), ``description``, ``conf`` (a
@@ -1094,6 +1096,8 @@ def load_experiment(path: str | Path, budget: str = "paper") -> Experiment:
 
     :param path: the file (a bare stem is looked up in ``zoo_configs/experiments``).
     :param budget: ``smoke``, ``short`` or ``paper``.
+    :param preset: replaces the file's ``preset`` for every run (``paper``, ``authors_code``...:
+        a figure under the paper's text or the authors' code).
     :raises ConfigError: naming the file and key of any problem.
     """
     path = shipped_path(path)
@@ -1182,6 +1186,14 @@ def load_experiment(path: str | Path, budget: str = "paper") -> Experiment:
                     label=label + "".join(f", {k}={_fmt(v)}" for k, v in combo.items()),
                 )
             )
+    if preset is not None:
+        for algo in sorted({s.algo for s in settings}):
+            conf = conf_paths.get(algo) or str(default_conf_file(algo))
+            known = _require_mapping(load_yaml(conf), conf).get("presets") or {}
+            if preset not in known:
+                raise ConfigError(
+                    f"{conf}: unknown preset {preset!r}; accepted: {', '.join(known) or 'none'}"
+                )
     names = [s.name for s in settings]
     dup = {n for n in names if names.count(n) > 1}
     if dup:
@@ -1194,7 +1206,7 @@ def load_experiment(path: str | Path, budget: str = "paper") -> Experiment:
         seeds=seeds,
         n_timesteps=steps,
         conf=conf_paths,
-        preset=data.get("preset"),
+        preset=preset if preset is not None else data.get("preset"),
         budget=budget,
         budget_hyperparams=_require_mapping(chosen.get("hyperparams"), f"{where}: budget.{budget}"),
         plot=_require_mapping(data.get("plot"), f"{where}: plot"),

@@ -255,6 +255,7 @@ class SweepSpec:
     poll_s: float = 1.0
     settings: tuple[str, ...] = ()
     checkpoint_interval_steps: int = DEFAULT_CHECKPOINT_INTERVAL
+    preset: str | None = None  # replaces the experiment file's preset
 
 
 def select_settings(exp: Experiment, patterns: Sequence[str]) -> Experiment:
@@ -281,7 +282,8 @@ def select_settings(exp: Experiment, patterns: Sequence[str]) -> Experiment:
 
 def load_sweep_experiment(spec: SweepSpec) -> Experiment:
     """The experiment of a sweep at its budget, with only its selected settings."""
-    return select_settings(load_experiment(spec.experiment, spec.budget), spec.settings)
+    exp = load_experiment(spec.experiment, spec.budget, spec.preset)
+    return select_settings(exp, spec.settings)
 
 
 def search_space(exp: Experiment) -> dict[str, list[Any]]:
@@ -609,13 +611,21 @@ def build_parser() -> ArgumentParser:
     )
     p.add_argument("--budget", default="paper", choices=BUDGETS)
     p.add_argument(
+        "--preset",
+        default=None,
+        help="hyper-parameter preset of every run instead of the file's (paper, authors_code...)",
+    )
+    p.add_argument(
         "--storage",
         default=None,
         help="sqlite:///F.db, postgresql://U:P@HOST/DB, journal:F (default: "
         "sqlite in the log folder)",
     )
     p.add_argument(
-        "--study-name", dest="study_name", default=None, help="default: {experiment}-{budget}"
+        "--study-name",
+        dest="study_name",
+        default=None,
+        help="default: {experiment}-{budget}[-{preset}]",
     )
     p.add_argument("--n-jobs", dest="n_jobs", type=int, default=1, help="worker processes")
     p.add_argument(
@@ -661,9 +671,10 @@ def build_parser() -> ArgumentParser:
 
 def spec_from_args(args: Any) -> SweepSpec:
     patterns = tuple(args.settings or ())
-    exp = select_settings(load_experiment(args.conf_file, args.budget), patterns)
+    exp = select_settings(load_experiment(args.conf_file, args.budget, args.preset), patterns)
     only = f"-only-{'+'.join(patterns)}" if patterns else ""
-    study_name = args.study_name or f"{exp.name}-{args.budget}{only}"
+    preset = f"-{args.preset}" if args.preset else ""
+    study_name = args.study_name or f"{exp.name}-{args.budget}{preset}{only}"
     log_dir = args.log_dir or str(Path("runs") / "sweeps" / study_name)
     storage = args.storage or f"sqlite:///{Path(log_dir).resolve() / 'sweep.db'}"
     if args.heartbeat_interval <= 0 or args.grace_period <= args.heartbeat_interval:
@@ -686,6 +697,7 @@ def spec_from_args(args: Any) -> SweepSpec:
         checkpoint_interval_steps=args.checkpoint_interval_steps,
         poll_s=min(1.0, args.heartbeat_interval),
         settings=patterns,
+        preset=args.preset,
     )
 
 

@@ -31,12 +31,21 @@ presets:
   paper_alpha_toggle:
     <<: *paper
     ent_coef_learning_rate: 1.0e-3
-  # The authors' public code defaults: critic and temperature lr 1e-3, 5000 random steps first.
+  # The authors' public code (homayoonfarrahi/embodiment-resets-study, robot/sim/
+  # sac_continuous_action_original.py and _rnd.py), which made the paper's figures: every
+  # setting where it departs from the paper's text (docs/interventions.md, "The authors' code").
   authors_code:
     <<: *paper
-    critic_learning_rate: 1.0e-3
-    ent_coef_learning_rate: 1.0e-3
-    learning_starts: 5000
+    policy_kwargs: "dict(net_arch=[256, 256], activation_fn=nn.ReLU, squash_log_std=True, layer_norm_affine=False)"
+    critic_learning_rate: 1.0e-3     # q_lr
+    ent_coef_learning_rate: 1.0e-3   # q_lr again
+    learning_starts: 5000            # uniformly random actions first
+    policy_delay: 2                  # policy_frequency: 2 actor updates every 2nd step
+    temperature_loss: alpha          # −α·(log π + H̄)
+    adaptive_target_entropy: null    # --adapt_te, wherever the α̃-toggle is on
+    network_reset_scope: agent       # a reset re-creates the agent: R̄ = 0, α = 1, draws at step 0
+    reward_state_penalty: null       # ob_ac_norm: the state term, weighted as the action term
+    rnd_kwargs: {reward_normalization: std, obs_warmup_steps: 50}
 
 default: &default
   preset: paper

@@ -21,6 +21,8 @@ presets:
     log_interval_steps: 1000
   paper_alpha_toggle:
     <<: *paper
+  # The authors' code, as far as SB3's SAC takes it (one learning rate; their delayed actor,
+  # log-std squashing and temperature loss are switches of ContinuingSAC only).
   authors_code:
     <<: *paper
     learning_rate: 1.0e-3
