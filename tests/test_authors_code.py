@@ -304,12 +304,14 @@ def test_agent_scope_reset_sets_r_bar_to_zero_and_alpha_to_one() -> None:
     )
     model.learn(59)
     assert model.r_bar == pytest.approx(5.0)
-    assert float(model.log_ent_coef.exp()) != pytest.approx(1.0)  # type: ignore[union-attr]
+    assert float(model.log_ent_coef.detach().exp()) != pytest.approx(1.0)  # type: ignore[union-attr]
     assert model.ent_coef_optimizer.state  # type: ignore[union-attr]
     model.learn(1, reset_num_timesteps=False)  # step 60: the reset
     # R̄ is 0 after the reset; step 60's training then ran with it (no reward since)
     assert model.r_bar == 0.0
-    assert float(model.log_ent_coef.exp()) == pytest.approx(1.0, abs=2e-3)  # α = 1, one step
+    assert float(model.log_ent_coef.detach().exp()) == pytest.approx(
+        1.0, abs=2e-3
+    )  # α = 1, one step
     keep = ContinuingSAC(
         "MlpPolicy",
         CountingEnv(reward=5.0),
@@ -319,7 +321,7 @@ def test_agent_scope_reset_sets_r_bar_to_zero_and_alpha_to_one() -> None:
     )
     keep.learn(60)
     assert keep.r_bar == pytest.approx(5.0)  # the paper's reset keeps R̄ and α
-    assert float(keep.log_ent_coef.exp()) != pytest.approx(1.0, abs=2e-3)  # type: ignore[union-attr]
+    assert float(keep.log_ent_coef.detach().exp()) != pytest.approx(1.0, abs=2e-3)  # type: ignore[union-attr]
 
 
 def test_agent_scope_reset_right_after_the_reset_step_by_hand() -> None:
@@ -332,14 +334,14 @@ def test_agent_scope_reset_right_after_the_reset_step_by_hand() -> None:
     model.r_bar = 3.0
     reset_networks(model, model.network_reset_state, scope="agent")  # type: ignore[arg-type]
     assert model.r_bar == 0.0
-    assert float(model.log_ent_coef) == 0.0  # type: ignore[arg-type]
+    assert float(model.log_ent_coef.detach()) == 0.0  # type: ignore[union-attr]
     assert not model.ent_coef_optimizer.state  # type: ignore[union-attr]
 
 
 def test_agent_scope_draws_the_variant_at_step_0_once(tmp_path) -> None:
     kwargs = dict(network_reset_interval=1000, network_reset_scope="agent", **TINY)
     model = ContinuingSAC("MlpPolicy", CountingEnv(), network_reset_variant="alpha", **kwargs)
-    alpha = float(model.log_ent_coef.exp())  # type: ignore[union-attr]
+    alpha = float(model.log_ent_coef.detach().exp())  # type: ignore[union-attr]
     assert 0.01 <= alpha <= 1.0
     assert alpha != pytest.approx(1.0)
     te = ContinuingSAC("MlpPolicy", CountingEnv(), network_reset_variant="target_entropy", **kwargs)

@@ -87,3 +87,19 @@ def test_every_experiment_runs_at_smoke_under_authors_code(path: Path, tmp_path:
             continue
         result = run_experiment(cfg, run_dir=tmp_path / setting.name, save_model=False)
         assert (Path(result.run_dir) / "hyperparameters.json").is_file()
+
+
+def test_sweep_preset_reaches_every_worker_and_names_the_study(tmp_path: Path) -> None:
+    from sb3_continuing.sweep import build_parser, load_sweep_experiment, spec_from_args
+
+    conf = "zoo_configs/experiments/alpha_toggle.yml"
+    args = ["-conf", conf, "--budget", "smoke", "--log-dir", str(tmp_path)]
+    spec = spec_from_args(build_parser().parse_args([*args, "--preset", "authors_code"]))
+    assert spec.preset == "authors_code"
+    assert spec.study_name == "alpha_toggle-smoke-authors_code"
+    exp = load_sweep_experiment(spec)  # what a worker process rebuilds from the spec
+    assert exp.preset == "authors_code"
+    assert exp.run_config(exp.settings[0].name, 0).hyperparams["policy_delay"] == 2
+    default = spec_from_args(build_parser().parse_args(args))
+    assert (default.preset, default.study_name) == (None, "alpha_toggle-smoke")
+    assert load_sweep_experiment(default).preset == "paper_alpha_toggle"  # the file's own

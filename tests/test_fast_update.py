@@ -50,6 +50,26 @@ CONFIGS: dict[str, dict] = {
     "pnorm": dict(policy_kwargs=dict(net_arch=[32, 32], net_norm="pnorm")),
     "shared_extractor": dict(policy_kwargs=dict(net_arch=[32, 32], share_features_extractor=True)),
     "target_interval": dict(target_update_interval=2, critic_learning_rate=1e-3),
+    # the authors' code (issue 13)
+    "policy_delay": dict(policy_delay=2),
+    "temperature_loss": dict(temperature_loss="alpha"),
+    "adaptive_target_entropy": dict(
+        alpha_toggle=True, alpha_toggle_period=10, adaptive_target_entropy=True
+    ),
+    "network_reset_agent": dict(network_reset_interval=40, network_reset_scope="agent"),
+    "reward_state_penalty": dict(reward_state_penalty=0.01),
+    "rnd_authors": dict(
+        rnd_coef=1.0, rnd_kwargs=dict(reward_normalization="std", obs_warmup_steps=2)
+    ),
+    "authors_policy": dict(
+        policy_kwargs=dict(
+            net_arch=[32, 32],
+            net_norm="layer",
+            norm_actor=True,
+            layer_norm_affine=False,
+            squash_log_std=True,
+        )
+    ),
 }
 # keywords that do not change the update itself (logging, R̄'s step size only enters the target
 # through the value of R̄, which both models share; the switch under test)
