@@ -383,6 +383,7 @@ _INT_KEYS = {
     "target_update_interval",
     "log_interval_steps",
     "n_steps",
+    "policy_delay",
 }
 _POSITIVE = {
     "n_timesteps",
@@ -396,6 +397,7 @@ _POSITIVE = {
     "alpha_tilde",
     "tau",
     "gamma",
+    "policy_delay",
 }
 _NON_NEGATIVE = {
     "learning_starts",
@@ -964,6 +966,15 @@ SWITCHES: dict[str, Switch] = {
     ),
     "fixed_mu": Switch("act with a = tanh(x), x ~ N(μ̃, σ̃): the fixed mean μ̃", _kw("mu_tilde")),
     "fixed_sigma": Switch("the fixed standard deviation σ̃", _kw("sigma_tilde")),
+    # the authors' code (docs/interventions.md, "The authors' code")
+    "adaptive_target_entropy": Switch(
+        "the authors' adaptive target entropy (None: with the α̃-toggle)",
+        _kw("adaptive_target_entropy"),
+    ),
+    "policy_delay": Switch(
+        "actor and temperature learn on every N-th gradient step, N times in a row",
+        _kw("policy_delay"),
+    ),
 }
 
 

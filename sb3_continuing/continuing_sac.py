@@ -148,7 +148,8 @@ class ContinuingSAC(InterventionsMixin, SAC):
     :param reward_action_penalty: τ of the reward penalty ``−τ·‖a‖²`` (paper: 1e-5 … 1).
     :param reward_state_penalty: τ₁ of the authors' state term ``−τ₁·‖s − c‖²`` of the reward
         penalty, ``c`` the midpoint of the observations' running range (their ``ob_ac_norm``);
-        ``None``: τ₁ = τ, the same weight as the action term. Default 0 (the paper's text).
+        ``None``: τ₁ = τ, the same weight as the action term (Box observations only; other
+        spaces get no state term). Default 0 (the paper's text). Needs a Box observation space.
     :param policy_delay: TD3's delayed policy update: the actor (and the temperature) are
         updated on every ``policy_delay``-th gradient step only, and then ``policy_delay``
         times in a row on its batch, so actor and critic make as many steps (the authors'

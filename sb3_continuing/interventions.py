@@ -6,16 +6,17 @@ their state as explicit attributes of the model (saved and loaded with it), and 
 ``ContinuingSAC`` and the callbacks of :mod:`sb3_continuing.callbacks` are two doors to the same
 ``enable_*`` methods.
 
-======================= ============================================== ====================
-state attribute         what                                           saved as
-======================= ============================================== ====================
-``alpha_toggle_state``  ``AlphaToggle``: period sums, last means, on    model data
-``target_entropy_``     ``AdaptiveTargetEntropy``: c, period, last mean  model data
-``adapter``
-``q_scale``             ``QScale``: η_Q                                 model data
-``rnd``                 ``RND``: nets, normalizers, optimizer           torch state dicts
-``network_reset_state`` ``NetworkReset``: next reset step, generator    model data
-======================= ============================================== ====================
+========================== =============================================== ==================
+state attribute            what                                            saved as
+========================== =============================================== ==================
+``alpha_toggle_state``     ``AlphaToggle``: period sums, last means, on     model data
+``target_entropy_adapter`` ``AdaptiveTargetEntropy``: c, period, last mean  model data
+``q_scale``                ``QScale``: η_Q                                  model data
+``rnd``                    ``RND``: nets, normalizers, optimizer            torch state dicts
+``network_reset_state``    ``NetworkReset``: next reset step, generator     model data
+``observation_range``      ``ObservationRange``: the reward state term's    model data
+                           running min and max
+========================== =============================================== ==================
 
 :data:`PAPER_SETTINGS` lists the settings of the paper's experiments by name.
 """
@@ -224,6 +225,11 @@ class InterventionsMixin:
 
     def _setup_model(self) -> None:
         super()._setup_model()  # type: ignore[misc]
+        if self.reward_state_penalty and not isinstance(self.observation_space, spaces.Box):
+            raise TypeError(
+                "reward_state_penalty needs a Box observation space, got "
+                f"{type(self.observation_space).__name__} (None: only where it is a Box)"
+            )
         if self.network_reset_state is not None:
             self._check_resettable()
             self._draw_at_start()
@@ -360,9 +366,7 @@ class InterventionsMixin:
         if not (self.reward_action_penalty or tau_s):
             return rewards
         penalty = action_penalty(buffer_actions, self.reward_action_penalty)
-        if tau_s and observations is not None:
-            if not isinstance(observations, np.ndarray):
-                raise TypeError("reward_state_penalty needs a Box observation space")
+        if tau_s and isinstance(observations, np.ndarray):  # Box spaces (see _setup_model)
             if self.observation_range is None:
                 self.observation_range = ObservationRange(int(np.prod(observations.shape[1:])))
             penalty = penalty + self.observation_range.penalty(observations, tau_s)

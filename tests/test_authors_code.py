@@ -464,3 +464,11 @@ def test_every_authors_switch_is_written_to_hyperparameters_json(tmp_path) -> No
     assert params["reward_state_penalty"] is None
     assert params["policy_kwargs"]["squash_log_std"] is True
     assert params["policy_kwargs"]["layer_norm_affine"] is False
+
+
+def test_reward_state_penalty_needs_a_box_observation_space() -> None:
+    from stable_baselines3.common.envs import SimpleMultiObsEnv
+
+    env = SimpleMultiObsEnv(discrete_actions=False)
+    with pytest.raises(TypeError, match="reward_state_penalty needs a Box observation space"):
+        ContinuingSAC("MultiInputPolicy", env, reward_state_penalty=0.1, buffer_size=100)
