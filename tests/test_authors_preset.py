@@ -1,17 +1,16 @@
 """The ``authors_code`` preset holds every setting of the authors' code, and every shipped
-experiment file builds (fast) and runs at ``--budget smoke`` (slow) under ``--preset paper`` and
-``--preset authors_code``."""
+experiment file builds under ``--preset paper`` and ``--preset authors_code`` (each runs at
+``--budget smoke`` under both in the slow ``tests/test_shipped_settings.py``)."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import pytest
 
-from sb3_continuing import ContinuingSAC, config
+from sb3_continuing import ContinuingSAC
 from sb3_continuing.config import ConfigError, load_experiment, load_run_config, shipped_experiments
-from sb3_continuing.train import build_model, run_experiment
+from sb3_continuing.train import build_model
 
 PRESETS = ("paper", "authors_code")
 
@@ -61,32 +60,7 @@ def test_every_experiment_builds_under_both_presets(path: Path, preset: str) -> 
     for setting in exp.settings:
         cfg = exp.run_config(setting.name, exp.seeds[0])
         assert cfg.preset == preset
-        model = _build(cfg)
-        if model is not None:
-            model.env.close()  # type: ignore[union-attr]
-
-
-def _build(cfg: Any) -> Any:
-    """``build_model``; ``None`` for a Dict-observation task while ``build_model`` does not pick
-    ``MultiInputPolicy`` by itself yet (``config.policy_for_space``, another branch)."""
-    try:
-        return build_model(cfg)
-    except ValueError as exc:
-        if "MultiInputPolicy" in str(exc) and not hasattr(config, "policy_for_space"):
-            return None
-        raise
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("path", shipped_experiments(), ids=lambda p: p.stem)
-def test_every_experiment_runs_at_smoke_under_authors_code(path: Path, tmp_path: Path) -> None:
-    exp = load_experiment(path, "smoke", preset="authors_code")
-    for setting in exp.settings:
-        cfg = exp.run_config(setting.name, exp.seeds[0])
-        if _build(cfg) is None:
-            continue
-        result = run_experiment(cfg, run_dir=tmp_path / setting.name, save_model=False)
-        assert (Path(result.run_dir) / "hyperparameters.json").is_file()
+        build_model(cfg).env.close()  # type: ignore[union-attr]
 
 
 def test_sweep_preset_reaches_every_worker_and_names_the_study(tmp_path: Path) -> None:

@@ -32,6 +32,27 @@ CASES: list[tuple[str, str, dict[str, Any]]] = [
     ("noreset", "ContinuingReacher-noreset", {}),
     ("reset", "ContinuingReacher-reset", {"train_freq": 2}),
     ("hopper", "ContinuingHopper-reset", {}),
+    # the authors' settings (issue 13): their state (c, the reward state term's range, RND's
+    # warm-up count, the delayed actor's phase) must survive the checkpoint too
+    (
+        "authors",
+        "ContinuingReacher-noreset",
+        dict(
+            alpha_toggle=True,
+            alpha_toggle_period=20,
+            adaptive_target_entropy=True,
+            policy_delay=2,
+            temperature_loss="alpha",
+            network_reset_interval=70,
+            network_reset_scope="agent",
+            reward_action_penalty=1e-3,
+            reward_state_penalty=None,
+            rnd_coef=1.0,
+            rnd_kwargs=dict(
+                hidden_dim=16, output_dim=16, reward_normalization="std", obs_warmup_steps=5
+            ),
+        ),
+    ),
 ]
 INTERVENTIONS = {
     "alpha_toggle": True,
@@ -146,6 +167,7 @@ def _summary(model: Any, recorder: Any, upto: int | None = None) -> dict[str, np
         toggle = getattr(model, "alpha_toggle_state", None)
         if toggle is not None:
             out["toggle"] = np.array([toggle.on, toggle.switches, toggle.periods_completed])
+        out["target_entropy"] = np.array([float(model.target_entropy)])
     return out
 
 
