@@ -34,7 +34,6 @@ from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
-import torch.nn.functional as F
 from gymnasium import spaces
 from stable_baselines3 import SAC
 from stable_baselines3.common.buffers import ReplayBuffer
@@ -75,6 +74,12 @@ from sb3_continuing.policies import (
     ContinuingCnnPolicy,
     ContinuingMultiInputPolicy,
     ContinuingSACPolicy,
+)
+from sb3_continuing.sac_losses import (
+    critic_loss,
+    differential_td_target,
+    entropy_coef_loss,
+    soft_state_value,
 )
 from sb3_continuing.step_metrics import StepMetrics, reset_kinds
 from sb3_continuing.suggest import check_keywords
@@ -695,7 +700,7 @@ class ContinuingSAC(InterventionsMixin, SAC):
         weight = self.log_ent_coef  # J(α) = −log α·(log π + H̄), or −α·(log π + H̄) below
         if self.temperature_loss == "alpha":
             weight = self.log_ent_coef.exp()
-        ent_coef_loss = -(weight * (log_prob + self.target_entropy).detach()).mean()
+        ent_coef_loss = entropy_coef_loss(weight, log_prob, self.target_entropy)
         self._log_train("train/ent_coef_loss", ent_coef_loss)
         if self._ent_coef_update_enabled():
             self.ent_coef_optimizer.zero_grad()
@@ -719,7 +724,7 @@ class ContinuingSAC(InterventionsMixin, SAC):
             self._q_values(self.critic_target, replay_data.next_observations, next_actions), dim=1
         )
         next_q_values, _ = th.min(next_q_values, dim=1, keepdim=True)
-        return next_q_values - ent_coef * next_log_prob.reshape(-1, 1)
+        return soft_state_value(next_q_values, ent_coef, next_log_prob.reshape(-1, 1))
 
     def _action_log_prob(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """``a ~ π(·|s)`` and ``log π(a|s)`` for the update: SB3's ``actor.action_log_prob``, or
@@ -750,7 +755,7 @@ class ContinuingSAC(InterventionsMixin, SAC):
         next_value = self._next_state_value(replay_data, ent_coef)
         discounts = replay_data.discounts
         if discounts is None:
-            return rewards - self.r_bar + self.gamma * next_value
+            return differential_td_target(rewards, self.r_bar, self.gamma, next_value)
         n_steps = buffer_n_steps(self.replay_buffer)
         gamma = float(getattr(self.replay_buffer, "gamma", self.gamma))
         check_n_step_settings(n_steps, gamma, self.rnd_coef)
@@ -761,9 +766,7 @@ class ContinuingSAC(InterventionsMixin, SAC):
         self, current_q_values: tuple[th.Tensor, ...], target_q_values: th.Tensor
     ) -> th.Tensor:
         """Hook: ``½·Σ_i MSE(Q_i(s, a), y)``."""
-        loss = 0.5 * sum(F.mse_loss(current_q, target_q_values) for current_q in current_q_values)
-        assert isinstance(loss, th.Tensor)
-        return loss
+        return critic_loss(current_q_values, target_q_values)
 
     def _after_critic_step(
         self,

@@ -43,7 +43,6 @@ update altogether.
 
 from __future__ import annotations
 
-import math
 import weakref
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
@@ -56,6 +55,8 @@ from stable_baselines3.common.preprocessing import preprocess_obs
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN
 from torch import nn
+
+from sb3_continuing.sac_losses import squashed_gaussian
 
 #: Optimizer classes whose ``fused=True`` implementation computes Adam's update.
 FUSABLE_OPTIMIZERS: tuple[type[th.optim.Optimizer], ...] = (th.optim.Adam, th.optim.AdamW)
@@ -364,19 +365,9 @@ def action_log_prob(actor: Any, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
     mean_actions = nn.functional.linear(h, mu.weight, mu.bias)
     log_std = nn.functional.linear(h, log_std_layer.weight, log_std_layer.bias)
     log_std = th.clamp(log_std, LOG_STD_MIN, LOG_STD_MAX)
-    # DiagGaussianDistribution.proba_distribution, Normal.rsample, Normal.log_prob
-    action_std = th.ones_like(mean_actions) * log_std.exp()
+    # DiagGaussianDistribution.proba_distribution, Normal.rsample, Normal.log_prob, tanh
     noise = th.empty(mean_actions.shape, dtype=mean_actions.dtype, device=mean_actions.device)
-    gaussian_actions = mean_actions + noise.normal_() * action_std
-    log_prob = (
-        -((gaussian_actions - mean_actions) ** 2) / (2 * action_std**2)
-        - action_std.log()
-        - math.log(math.sqrt(2 * math.pi))
-    ).sum(dim=1)
-    # SquashedDiagGaussianDistribution: tanh and its log-determinant
-    actions = th.tanh(gaussian_actions)
-    log_prob -= th.sum(th.log(1 - actions**2 + actor.action_dist.epsilon), dim=1)
-    return actions, log_prob
+    return squashed_gaussian(mean_actions, log_std, noise.normal_(), actor.action_dist.epsilon)
 
 
 def q_values(critic: Any, obs: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, ...]:

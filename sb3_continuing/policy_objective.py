@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import torch as th
 
+from sb3_continuing.sac_losses import BATCH_DIMS, batch_mean
+
 POLICY_OBJECTIVES: tuple[str, ...] = ("sac", "no_entropy", "entropy_only")
 
 
@@ -39,13 +41,17 @@ def policy_loss(
     alpha_hat: th.Tensor | float,
     *,
     objective: str = "sac",
-    eta_q: float = 1.0,
+    eta_q: th.Tensor | float = 1.0,
     action_dim: int = 1,
     q_scaled: bool = False,
-    target_entropy: float = 0.0,
-    action_penalty: float = 0.0,
+    target_entropy: th.Tensor | float = 0.0,
+    action_penalty: th.Tensor | float = 0.0,
 ) -> th.Tensor:
     """The policy loss ``−J(θ)`` (plus ``λ·E‖a‖₂``) of one batch.
+
+    Elementwise over leading dimensions (:mod:`sb3_continuing.sac_losses`): a population's
+    ``(K, batch, 1)`` values with per-agent ``alpha_hat``, ``eta_q``, ``target_entropy`` and
+    ``action_penalty`` of shape ``(K, 1, 1)`` give one loss per agent, shape ``(K,)``.
 
     >>> q, log_pi, a = th.tensor([[2.0], [4.0]]), th.tensor([[-1.0], [1.0]]), th.zeros(2, 1)
     >>> float(policy_loss(q, log_pi, a, 0.5))  # E[α·log π − Q] = (−2.5 − 3.5)/2
@@ -67,15 +73,16 @@ def policy_loss(
     q_term = min_q / eta_q if q_scaled else min_q
     log_pi_term = log_prob / action_dim if q_scaled else log_prob
     if objective == "sac":
-        loss = (alpha_hat * log_pi_term - q_term).mean()
+        loss = batch_mean(alpha_hat * log_pi_term - q_term)
     elif objective == "no_entropy":
-        loss = (-q_term).mean()
+        loss = batch_mean(-q_term)
     elif objective == "entropy_only":
         # α^s = α·sign(E[log π + H̄]): raise the entropy while it is below H̄, lower it above
-        alpha_s = alpha_hat * th.sign((log_prob.detach() + target_entropy).mean())
-        loss = (alpha_s * log_pi_term).mean()
+        mean_gap = (log_prob.detach() + target_entropy).mean(dim=BATCH_DIMS, keepdim=True)
+        loss = batch_mean(alpha_hat * th.sign(mean_gap) * log_pi_term)
     else:
         check_policy_objective(objective)
-    if action_penalty:
-        loss = loss + action_penalty * actions.norm(dim=-1).mean()  # −J + λ·E‖a‖₂
+    if isinstance(action_penalty, th.Tensor) or action_penalty:
+        # −J + λ·E‖a‖₂
+        loss = loss + batch_mean(action_penalty * actions.norm(dim=-1, keepdim=True))
     return loss
