@@ -13,6 +13,7 @@ from sb3_continuing.policies import (
     ContinuingMultiInputPolicy,
     ContinuingSACPolicy,
 )
+from sb3_continuing.population import ContinuingSACPopulation
 from sb3_continuing.step_metrics import ContinuingMetricsCallback
 from wrappers import list_tasks, make_env
 
@@ -25,6 +26,7 @@ __all__ = [
     "ContinuingMultiInputPolicy",
     "ContinuingSAC",
     "ContinuingSACPolicy",
+    "ContinuingSACPopulation",
     "DeployedEvalCallback",
     "NetworkResetCallback",
     "RNDCallback",

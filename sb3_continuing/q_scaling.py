@@ -43,9 +43,32 @@ class QScale:
 
     def update(self, min_q: th.Tensor) -> float:
         """Move η_Q with one batch of ``min_j Q_j(sᵢ, aᵢ)`` values and return the new η_Q."""
-        values = min_q.detach().reshape(-1).to(th.float64)
-        bounds = th.tensor([self.low / 100.0, self.high / 100.0], dtype=th.float64)
-        p_low, p_high = th.quantile(values, bounds.to(values.device)).tolist()
-        # η_Q ← 0.99·η_Q + 0.01·max(P95 − P5, 1)
-        self.eta_q = self.decay * self.eta_q + (1.0 - self.decay) * max(p_high - p_low, self.floor)
+        self.eta_q = float(
+            next_eta_q(
+                self.eta_q, min_q.reshape(-1, 1), self.decay, self.floor, self.low, self.high
+            )
+        )
         return self.eta_q
+
+
+def next_eta_q(
+    eta_q: th.Tensor | float,
+    min_q: th.Tensor,
+    decay: float = 0.99,
+    floor: float = 1.0,
+    low: float = 5.0,
+    high: float = 95.0,
+) -> th.Tensor:
+    """``η_Q ← decay·η_Q + (1 − decay)·max(P_high − P_low, floor)`` of one batch, in float64.
+
+    Elementwise over leading dimensions: ``min_q`` of shape ``(batch, 1)`` gives a 0-d tensor,
+    a population's ``(K, batch, 1)`` with ``eta_q`` of shape ``(K,)`` gives ``(K,)``.
+
+    >>> round(next_eta_q(1.0, th.arange(21.0).reshape(-1, 1)).item(), 12)  # P95 − P5 = 18
+    1.17
+    """
+    values = min_q.detach().flatten(-2).to(th.float64)
+    bounds = th.tensor([low / 100.0, high / 100.0], dtype=th.float64, device=values.device)
+    p_low, p_high = th.quantile(values, bounds, dim=-1)
+    # η_Q ← 0.99·η_Q + 0.01·max(P95 − P5, 1)
+    return decay * eta_q + (1.0 - decay) * (p_high - p_low).clamp(min=floor)

@@ -1,0 +1,643 @@
+"""Many ContinuingSAC agents in one process: a sweep's seeds and settings trained together.
+
+:class:`ContinuingSACPopulation` holds K agents that share the task, the network shape and the
+batch and buffer sizes, and may differ in their seed and per-agent settings
+(:data:`PER_AGENT_KEYWORDS`). One population step is one environment step and one update of
+every agent, exactly what K separate :class:`~sb3_continuing.ContinuingSAC` runs do; agents
+never share data. Their networks are stacked (:mod:`sb3_continuing.stacked_update`), so the
+update's many small operations are paid once per K agents instead of once per agent.
+
+Each agent is an ordinary ``ContinuingSAC`` underneath (built with the agent's seed and
+settings: the same checks, the same initial parameters as a single run with that seed, its own
+task instance, R̄, α̃-toggle, step metrics and logger). The population runs the agents'
+collection code (``_sample_action`` in the warm-up, ``_store_transition``, ``_on_step``: reset
+transitions, reward penalty, R̄, the toggle's periods, the step-scheduled logging) and replaces
+only ``train()`` by the stacked update; random draws come from per-agent generators. With
+``tensorboard_log`` set every agent writes the run folder a single run writes
+(``progress.csv``, TensorBoard, ``hyperparameters.json``); :meth:`agent` copies agent i's
+networks, optimizer state and replay buffer into its ``ContinuingSAC`` (save, load, predict).
+
+>>> from sb3_continuing import ContinuingSACPopulation
+>>> population = ContinuingSACPopulation(
+...     "MlpPolicy", "ContinuingReacher-noreset", seeds=[0, 1],
+...     per_agent=dict(reward_action_penalty=[0.0, 1e-3]),
+...     learning_starts=50, batch_size=32, policy_kwargs=dict(net_arch=[32]),
+... )
+>>> _ = population.learn(100)
+>>> population.agent(1).reward_action_penalty, population.agent(1).num_timesteps
+(0.001, 100)
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Callable, Sequence
+from typing import Any, TypeVar
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.utils import safe_mean
+
+from sb3_continuing.continuing_sac import ContinuingSAC
+from sb3_continuing.fast_update import functional_actor, functional_critic
+from sb3_continuing.nan_guard import check_finite
+from sb3_continuing.q_scaling import next_eta_q
+from sb3_continuing.stacked_update import StackedAdam, StackedMLP, StackedSAC, UpdateSettings
+from wrappers import make_env
+
+SelfPopulation = TypeVar("SelfPopulation", bound="ContinuingSACPopulation")
+
+#: Keywords of ``ContinuingSAC`` that may take one value per agent (``per_agent``).
+PER_AGENT_KEYWORDS: tuple[str, ...] = (
+    "reward_action_penalty",
+    "policy_action_penalty",
+    "alpha_tilde",
+    "r_bar_step_size",
+    "learning_rate",
+    "critic_learning_rate",
+    "ent_coef_learning_rate",
+    "target_entropy",
+)
+
+#: Shared keywords that may differ from ``ContinuingSAC``'s defaults; every other keyword
+#: must keep its default (the population refuses it with a one-line error).
+SHARED_KEYWORDS: tuple[str, ...] = (
+    *PER_AGENT_KEYWORDS,
+    "buffer_size",
+    "learning_starts",
+    "batch_size",
+    "tau",
+    "gamma",
+    "ent_coef",
+    "stats_window_size",
+    "tensorboard_log",
+    "policy_kwargs",
+    "verbose",
+    "device",
+    "log_interval_steps",
+    "alpha_toggle",
+    "alpha_toggle_period",
+    "q_scaled_objective",
+    "policy_objective",
+)
+
+_LEARNING_RATES = ("learning_rate", "critic_learning_rate", "ent_coef_learning_rate")
+_TRAIN_KEYS = (
+    "train/ent_coef",
+    "train/ent_coef_loss",
+    "train/critic_loss",
+    "train/actor_loss",
+    "train/q_std",
+    "train/neg_log_pi",
+    "train/eta_q",
+)
+
+
+def _defaults() -> dict[str, Any]:
+    signature = inspect.signature(ContinuingSAC.__init__)
+    return {
+        name: p.default
+        for name, p in signature.parameters.items()
+        if p.default is not inspect.Parameter.empty
+    }
+
+
+def check_population_keywords(
+    keywords: dict[str, Any], per_agent: dict[str, Sequence[Any]]
+) -> None:
+    """Refuse, with one line naming the culprit, what a population does not support."""
+    defaults = _defaults()
+    if "seed" in keywords:
+        raise ValueError("ContinuingSACPopulation takes one seed per agent in `seeds`, not seed=")
+    for name, value in keywords.items():
+        if name not in defaults or name in SHARED_KEYWORDS:
+            continue  # an unknown keyword is ContinuingSAC's to refuse
+        if value != defaults[name]:
+            raise ValueError(
+                f"ContinuingSACPopulation does not support {name}={value!r} (it trains with "
+                f"{name}={defaults[name]!r}); supported settings: {', '.join(SHARED_KEYWORDS)}"
+            )
+    for name in per_agent:
+        if name not in PER_AGENT_KEYWORDS:
+            raise ValueError(
+                f"per_agent[{name!r}]: not a per-agent setting; per-agent settings: "
+                f"{', '.join(PER_AGENT_KEYWORDS)} (and the seeds); others are shared keywords"
+            )
+        if name in keywords:
+            raise ValueError(f"{name} is given both as a keyword and in per_agent")
+    for name in _LEARNING_RATES:
+        values = per_agent.get(name, [keywords.get(name)])
+        if any(callable(v) for v in values):
+            raise ValueError(
+                f"ContinuingSACPopulation needs a constant {name} (a float), not a schedule"
+            )
+    policy_kwargs = keywords.get("policy_kwargs") or {}
+    for name in ("optimizer_class", "optimizer_kwargs", "use_expln", "log_std_init"):
+        if name in policy_kwargs:
+            raise ValueError(f"ContinuingSACPopulation does not support policy_kwargs[{name!r}]")
+
+
+class _AgentSlot:
+    """What ``ContinuingSAC._store_transition`` calls ``replay_buffer``: the agent's row of the
+    population's staging arrays for the current step."""
+
+    def __init__(self, population: ContinuingSACPopulation, index: int) -> None:
+        self.population = population
+        self.index = index
+
+    def add(
+        self,
+        obs: np.ndarray,
+        next_obs: np.ndarray,
+        action: np.ndarray,
+        reward: np.ndarray,
+        done: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        p, k = self.population, self.index
+        p._step_obs[k] = obs[0]
+        p._step_next_obs[k] = next_obs[0]
+        p._step_actions[k] = action[0]
+        p._step_rewards[k] = reward[0]
+
+
+class PopulationReplayBuffer:
+    """The K agents' transitions as stacked tensors ``[K, capacity, dim]`` (float32).
+
+    :param n_agents: K.
+    :param capacity: transitions kept per agent (the oldest are overwritten).
+    :param obs_dim: the flat observation size.
+    :param action_dim: ``|A|``.
+    :param device: where the tensors live.
+    """
+
+    def __init__(
+        self, n_agents: int, capacity: int, obs_dim: int, action_dim: int, device: th.device
+    ) -> None:
+        self.n_agents, self.capacity = n_agents, capacity
+        shape = (n_agents * capacity,)
+        self.observations = th.empty((*shape, obs_dim), device=device)
+        self.next_observations = th.empty((*shape, obs_dim), device=device)
+        self.actions = th.empty((*shape, action_dim), device=device)
+        self.rewards = th.empty((*shape, 1), device=device)
+        self.offsets = th.arange(n_agents, device=device).view(-1, 1) * capacity
+        self.pos = 0
+        self.full = False
+
+    def size(self) -> int:
+        return self.capacity if self.full else self.pos
+
+    def add(
+        self, obs: th.Tensor, next_obs: th.Tensor, actions: th.Tensor, rewards: th.Tensor
+    ) -> None:
+        """One transition of every agent (first dimension K)."""
+        rows = self.offsets.view(-1) + self.pos
+        self.observations[rows] = obs
+        self.next_observations[rows] = next_obs
+        self.actions[rows] = actions
+        self.rewards[rows] = rewards.view(-1, 1)
+        self.pos += 1
+        if self.pos == self.capacity:
+            self.full, self.pos = True, 0
+
+    def gather(self, indices: th.Tensor) -> tuple[th.Tensor, ...]:
+        """Each agent's rows ``indices[k]`` (``[K, batch]``): ``obs, actions, rewards,
+        next_obs`` of shape ``[K, batch, dim]``."""
+        rows = (indices + self.offsets).view(-1)
+        k, b = indices.shape
+        return tuple(
+            t.index_select(0, rows).view(k, b, -1)
+            for t in (self.observations, self.actions, self.rewards, self.next_observations)
+        )
+
+    def chronological(self, k: int) -> tuple[th.Tensor, ...]:
+        """Agent ``k``'s stored transitions, oldest first."""
+        order = th.arange(self.size(), device=self.offsets.device)
+        if self.full:
+            order = (order + self.pos) % self.capacity
+        rows = order + k * self.capacity
+        return tuple(
+            t.index_select(0, rows)
+            for t in (self.observations, self.actions, self.rewards, self.next_observations)
+        )
+
+
+class ContinuingSACPopulation:
+    """K ContinuingSAC agents trained in one process on stacked networks.
+
+    One step of the population is one environment step and one update of every agent. Each
+    agent has its own task instance (seeded with its seed), replay buffer, R̄, temperature,
+    optimizer state and intervention state; ``population.agent(i)`` is agent i as an ordinary
+    :class:`~sb3_continuing.ContinuingSAC`.
+
+    :param policy: ``"MlpPolicy"`` (plain ``Linear``/``ReLU`` networks: no layer norm, pnorm or
+        CNN in the population).
+    :param env: a ``make_env`` name, or a function that returns a new task (called once per
+        agent).
+    :param seeds: one seed per agent (the number of agents K).
+    :param per_agent: keyword → list with one value per agent, for the keywords of
+        :data:`PER_AGENT_KEYWORDS` (τ, λ, α̃, α_R̄, the learning rates, the target entropy).
+    :param keywords: every other keyword is one of ContinuingSAC's, shared by all agents; those
+        outside :data:`SHARED_KEYWORDS` must keep their defaults.
+    """
+
+    def __init__(
+        self,
+        policy: str,
+        env: str | Callable[[], gym.Env],
+        seeds: Sequence[int],
+        per_agent: dict[str, Sequence[Any]] | None = None,
+        **keywords: Any,
+    ) -> None:
+        seeds = list(seeds)
+        if not seeds or not all(isinstance(s, (int, np.integer)) for s in seeds):
+            raise ValueError(f"seeds must be a non-empty list of ints, got {seeds!r}")
+        if len(set(seeds)) != len(seeds):
+            raise ValueError(f"seeds must differ (each agent its own), got {seeds!r}")
+        per_agent = {k: list(v) for k, v in (per_agent or {}).items()}
+        for name, values in per_agent.items():
+            if len(values) != len(seeds):
+                raise ValueError(
+                    f"per_agent[{name!r}] has {len(values)} values for {len(seeds)} agents"
+                )
+        check_population_keywords(keywords, per_agent)
+        if not (isinstance(env, str) or callable(env)):
+            raise TypeError(f"env must be a make_env name or a function, got {env!r}")
+        self.seeds = [int(s) for s in seeds]
+        self.per_agent = per_agent
+        self.keywords = dict(keywords)
+        self.agents: list[ContinuingSAC] = []
+        for k, seed in enumerate(self.seeds):
+            agent_keywords = {**keywords, **{n: v[k] for n, v in per_agent.items()}}
+            task = make_env(env) if isinstance(env, str) else env()
+            self.agents.append(ContinuingSAC(policy, task, seed=seed, **agent_keywords))
+        first = self.agents[0]
+        self.device = first.device
+        self.n_agents = len(self.agents)
+        self.num_timesteps = 0
+        self._n_updates = 0
+        self.agent_run_dirs: list[str] = []
+        self._build_stacked()
+        obs_dim = int(np.prod(first.observation_space.shape))  # type: ignore[arg-type]
+        self.action_dim = int(np.prod(first.action_space.shape))  # type: ignore[arg-type]
+        capacity = first.replay_buffer.buffer_size  # type: ignore[union-attr]
+        self.replay_buffer = PopulationReplayBuffer(
+            self.n_agents, capacity, obs_dim, self.action_dim, self.device
+        )
+        self._slots = [_AgentSlot(self, k) for k in range(self.n_agents)]
+        self._step_obs = np.zeros((self.n_agents, obs_dim), dtype=np.float32)
+        self._step_next_obs = np.zeros_like(self._step_obs)
+        self._step_actions = np.zeros((self.n_agents, self.action_dim), dtype=np.float32)
+        self._step_rewards = np.zeros(self.n_agents, dtype=np.float32)
+        self._last_stats: dict[str, th.Tensor] = {}
+        # per-agent generators: batch indices, the update's noise and the acting noise
+        self.generators = [
+            th.Generator(device=self.device).manual_seed(seed) for seed in self.seeds
+        ]
+
+    # ------------------------------------------------------------------ set-up
+    def _check_agent(self, agent: ContinuingSAC) -> None:
+        if functional_actor(agent.actor) is None or functional_critic(agent.critic) is None:
+            raise ValueError(
+                "ContinuingSACPopulation needs plain Linear/ReLU networks on a Box observation "
+                "(no net_norm, CNN or gSDE); got policy_kwargs="
+                f"{agent.policy_kwargs!r}"
+            )
+        if agent.n_envs != 1:
+            raise ValueError("ContinuingSACPopulation gives each agent one task, not a VecEnv")
+
+    def _build_stacked(self) -> None:
+        for agent in self.agents:
+            self._check_agent(agent)
+        actors = [functional_actor(a.actor) for a in self.agents]
+        critics = [functional_critic(a.critic) for a in self.agents]
+        targets = [functional_critic(a.critic_target) for a in self.agents]
+        latent = StackedMLP.from_linears([a[0] for a in actors], final_relu=True)  # type: ignore[index]
+        mu = StackedMLP.from_linears([[a[1]] for a in actors])  # type: ignore[index]
+        log_std = StackedMLP.from_linears([[a[2]] for a in actors])  # type: ignore[index]
+        n_q = len(critics[0])  # type: ignore[arg-type]
+        q_nets = [StackedMLP.from_linears([c[j] for c in critics]) for j in range(n_q)]  # type: ignore[index]
+        q_targets = [StackedMLP.from_linears([c[j] for c in targets]) for j in range(n_q)]  # type: ignore[index]
+        for q in q_targets:
+            for t in q.parameters():
+                t.requires_grad_(False)
+        learned = self.agents[0].ent_coef_optimizer is not None
+        log_ent_coef = th.stack(
+            [
+                (a.log_ent_coef.detach() if learned else th.log(a.ent_coef_tensor)).reshape(1, 1)  # type: ignore[union-attr]
+                for a in self.agents
+            ]
+        ).clone()
+
+        def rates(schedule: str) -> th.Tensor:
+            values = [float(getattr(a, schedule)(1)) for a in self.agents]
+            return th.tensor(values, device=self.device)
+
+        self.stacked = StackedSAC(
+            latent,
+            mu,
+            log_std,
+            q_nets,
+            q_targets,
+            log_ent_coef,
+            rates("lr_schedule"),
+            rates("critic_lr_schedule"),
+            rates("ent_coef_lr_schedule") if learned else None,
+            per_agent_rates=(
+                "learning_rate" in self.per_agent,
+                "learning_rate" in self.per_agent or "critic_learning_rate" in self.per_agent,
+            ),
+        )
+        first = self.agents[0]
+
+        def per_agent(values: list[float]) -> th.Tensor:
+            return th.tensor(values, dtype=th.float32, device=self.device).view(-1, 1, 1)
+
+        self.settings = UpdateSettings(
+            gamma=float(first.gamma),
+            tau=float(first.tau),
+            target_entropy=per_agent([float(a.target_entropy) for a in self.agents]),
+            policy_action_penalty=per_agent([a.policy_action_penalty for a in self.agents]),
+            alpha_tilde=per_agent([a.alpha_tilde for a in self.agents]),
+            policy_objective=first.policy_objective,
+            action_dim=int(np.prod(first.action_space.shape)),  # type: ignore[arg-type]
+            epsilon=float(first.actor.action_dist.epsilon),
+        )
+        self.eta_q: th.Tensor | None = None
+        if first.q_scale is not None:
+            self.eta_q = th.tensor(
+                [a.q_scale.eta_q for a in self.agents],  # type: ignore[union-attr]
+                dtype=th.float64,
+                device=self.device,
+            )
+
+    # ------------------------------------------------------------------ learning
+    def learn(
+        self: SelfPopulation,
+        total_timesteps: int,
+        progress_bar: bool = False,
+        tb_log_name: str = "ContinuingSAC",
+        reset_num_timesteps: bool = True,
+    ) -> SelfPopulation:
+        """Train every agent for ``total_timesteps`` steps (population steps, one per agent).
+
+        :param total_timesteps: environment steps of each agent.
+        :param progress_bar: show a progress bar (tqdm) of the population's steps.
+        :param tb_log_name: each agent's run folder is ``tensorboard_log/<tb_log_name>_<n>``,
+            as for a single run (``n`` counts up over the agents).
+        :param reset_num_timesteps: as in SB3 (``False``: go on where the last ``learn``
+            stopped, in the same run folders).
+        """
+        if reset_num_timesteps:
+            self.num_timesteps = 0
+        total = [
+            agent._setup_learn(
+                total_timesteps, None, reset_num_timesteps, tb_log_name, progress_bar=False
+            )[0]
+            for agent in self.agents
+        ]
+        self.agent_run_dirs = [
+            folder
+            for agent in self.agents
+            if agent.tensorboard_log is not None and (folder := agent.logger.get_dir())
+        ]
+        end = total[0]
+        self._obs = np.stack([np.asarray(a._last_obs, dtype=np.float32)[0] for a in self.agents])
+        bar = _progress_bar(end - self.num_timesteps) if progress_bar else None
+        try:
+            while self.num_timesteps < end:
+                self._collect_step(end)
+                if self.num_timesteps > self.agents[0].learning_starts:
+                    self._train_step()
+                if bar is not None:
+                    bar.update(1)
+        finally:
+            if bar is not None:
+                bar.close()
+            for agent in self.agents:
+                agent._hyperparameters_folder = None
+        return self
+
+    def _noise(self, shape: tuple[int, ...]) -> th.Tensor:
+        """Standard normal draws ``[K, *shape]``, agent k's from agent k's generator."""
+        return th.stack([th.randn(shape, generator=g, device=self.device) for g in self.generators])
+
+    def _collect_step(self, total_timesteps: int) -> None:
+        first = self.agents[0]
+        if self.num_timesteps < first.learning_starts:
+            sampled = [a._sample_action(first.learning_starts, None, 1) for a in self.agents]
+            actions = np.concatenate([s[0] for s in sampled])
+            buffer_actions = np.concatenate([s[1] for s in sampled]).astype(np.float32)
+        else:
+            with th.no_grad():
+                obs = th.as_tensor(self._obs, device=self.device).unsqueeze(1)
+                noise = self._noise((1, self.action_dim))
+                scaled, _ = self.stacked.action_log_prob(obs, noise, self.settings.epsilon)
+            buffer_actions = scaled.squeeze(1).cpu().numpy()
+            actions = first.policy.unscale_action(buffer_actions)
+        self.num_timesteps += 1
+        log_due = self.num_timesteps - first._last_log_step >= first.log_interval_steps
+        if log_due:
+            self._record_train_stats()
+        for k, agent in enumerate(self.agents):
+            new_obs, rewards, dones, infos = agent.env.step(actions[k : k + 1])  # type: ignore[union-attr]
+            agent.num_timesteps = self.num_timesteps
+            agent._update_info_buffer(infos, dones)
+            agent._store_transition(
+                self._slots[k],  # type: ignore[arg-type]
+                buffer_actions[k : k + 1],
+                new_obs,  # type: ignore[arg-type]
+                rewards,
+                dones,
+                infos,
+            )
+            agent._episode_num += int(np.sum(dones))
+            agent._update_current_progress_remaining(self.num_timesteps, total_timesteps)
+            agent._on_step()
+            self._obs[k] = np.asarray(new_obs, dtype=np.float32)[0]
+        self.replay_buffer.add(
+            th.from_numpy(self._step_obs).to(self.device),
+            th.from_numpy(self._step_next_obs).to(self.device),
+            th.from_numpy(self._step_actions).to(self.device),
+            th.from_numpy(self._step_rewards).to(self.device),
+        )
+
+    def _sample_batch(self) -> tuple[tuple[th.Tensor, ...], th.Tensor]:
+        """Each agent's batch indices and update noise, from its own generator."""
+        size, batch = self.replay_buffer.size(), self.agents[0].batch_size
+        indices, noise = [], []
+        for g in self.generators:
+            indices.append(th.randint(size, (batch,), generator=g, device=self.device))
+            noise.append(th.randn((2, batch, self.action_dim), generator=g, device=self.device))
+        batch_data = self.replay_buffer.gather(th.stack(indices))
+        return batch_data, th.stack(noise, dim=1)
+
+    def _train_step(self) -> None:
+        (obs, actions, rewards, next_obs), noise = self._sample_batch()
+        self.update(obs, actions, rewards, next_obs, noise)
+
+    def update(
+        self,
+        obs: th.Tensor,
+        actions: th.Tensor,
+        rewards: th.Tensor,
+        next_obs: th.Tensor,
+        noise: th.Tensor,
+    ) -> dict[str, th.Tensor]:
+        """One gradient step of every agent on the given batches (``[K, batch, dim]``) and
+        standard normal draws (``[2, K, batch, |A|]``: for ``π(·|s)`` and ``π(·|s′)``)."""
+        r_bar = th.tensor(
+            [a.r_bar for a in self.agents], dtype=th.float32, device=self.device
+        ).view(-1, 1, 1)
+        toggle_on = None
+        if self.agents[0].alpha_toggle_state is not None:
+            toggle_on = th.tensor(
+                [a.alpha_toggle_state.on for a in self.agents],  # type: ignore[union-attr]
+                device=self.device,
+            )
+        stats = self.stacked.update(
+            obs,
+            actions,
+            rewards,
+            next_obs,
+            noise,
+            r_bar,
+            self.settings,
+            toggle_on=toggle_on,
+            q_scale=None if self.eta_q is None else self._move_eta_q,
+        )
+        self._n_updates += 1
+        self._last_stats = stats
+        return stats
+
+    def _move_eta_q(self, min_q: th.Tensor) -> th.Tensor:
+        """η_Q of every agent moved by its batch's min-Q values (the Q-scaled objective)."""
+        assert self.eta_q is not None
+        self.eta_q = next_eta_q(self.eta_q, min_q)
+        return self.eta_q
+
+    # ------------------------------------------------------------------ logging
+    def _record_train_stats(self) -> None:
+        """Write the last update's per-agent values into each agent's logger (read out of the
+        stacked tensors only when a logging window ends)."""
+        if not self._last_stats:
+            return
+        values = {
+            key: self._last_stats[key].tolist() for key in _TRAIN_KEYS if key in self._last_stats
+        }
+        for k, agent in enumerate(self.agents):
+            agent._n_updates = self._n_updates
+            for key, per_agent in values.items():
+                if "loss" in key:
+                    check_finite(key, per_agent[k], self.num_timesteps)
+                agent.logger.record(key, per_agent[k])
+            agent.logger.record("train/learning_rate", agent.lr_schedule(1))
+            agent.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+
+    # ------------------------------------------------------------------ one agent
+    def agent(self, i: int) -> ContinuingSAC:
+        """Agent ``i`` as an ordinary :class:`~sb3_continuing.ContinuingSAC`, brought up to
+        date: networks, optimizer state, temperature, η_Q and replay buffer are copied in (R̄,
+        the α̃-toggle, the task and its step count are the agent's own already). The same
+        object on every call; the population goes on training its stacked copy."""
+        if not 0 <= i < self.n_agents:
+            raise IndexError(f"agent index {i} out of range for {self.n_agents} agents")
+        agent = self.agents[i]
+        s = self.stacked
+        actor = functional_actor(agent.actor)
+        critic = functional_critic(agent.critic)
+        target = functional_critic(agent.critic_target)
+        assert actor is not None
+        assert critic is not None
+        assert target is not None
+        s.latent.copy_to_linears(i, actor[0])
+        s.mu.copy_to_linears(i, [actor[1]])
+        s.log_std.copy_to_linears(i, [actor[2]])
+        for j, q in enumerate(s.critics):
+            q.copy_to_linears(i, critic[j])
+        for j, q in enumerate(s.critic_targets):
+            q.copy_to_linears(i, target[j])
+        _copy_adam_state(s.actor_optimizer, s.actor_params, agent.actor.optimizer, i)
+        _copy_adam_state(s.critic_optimizer, s.critic_params, agent.critic.optimizer, i)
+        with th.no_grad():
+            if agent.log_ent_coef is not None and agent.ent_coef_optimizer is not None:
+                agent.log_ent_coef.copy_(s.log_ent_coef[i].view(1))
+                assert s.ent_coef_optimizer is not None
+                _copy_adam_state(
+                    s.ent_coef_optimizer, [s.log_ent_coef], agent.ent_coef_optimizer, i
+                )
+        if agent.q_scale is not None and self.eta_q is not None:
+            agent.q_scale.eta_q = float(self.eta_q[i])
+        agent._n_updates = self._n_updates
+        self._copy_buffer(i, agent)
+        return agent
+
+    def _copy_buffer(self, i: int, agent: ContinuingSAC) -> None:
+        buffer = agent.replay_buffer
+        assert isinstance(buffer, ReplayBuffer)
+        buffer.reset()
+        obs, actions, rewards, next_obs = (
+            t.cpu().numpy() for t in self.replay_buffer.chronological(i)
+        )
+        zero = np.zeros(1, dtype=np.float32)
+        for t in range(len(obs)):
+            buffer.add(
+                obs[t : t + 1], next_obs[t : t + 1], actions[t : t + 1], rewards[t], zero, [{}]
+            )
+
+    def online_average_rewards(self) -> list[float]:
+        """Each agent's mean learning reward over every step so far."""
+        return [a.online_average_reward for a in self.agents]
+
+    def mean_episode_reward(self) -> list[float]:
+        """Each agent's ``rollout/ep_rew_mean`` (NaN without a completed episode)."""
+        return [safe_mean([ep["r"] for ep in a.ep_info_buffer]) for a in self.agents]  # type: ignore[union-attr]
+
+
+def _copy_adam_state(
+    source: Any, params: list[th.Tensor], target: th.optim.Optimizer, i: int
+) -> None:
+    """Write agent ``i``'s slice of a stacked optimizer's moments into an agent's Adam."""
+    target_params = [p for group in target.param_groups for p in group["params"]]
+    for stacked, p in zip(params, target_params, strict=True):
+        if isinstance(source, StackedAdam):
+            j = next(n for n, q in enumerate(source.params) if q is stacked)
+            step = float(source.steps[i])
+            moments = source.exp_avg[j], source.exp_avg_sq[j]
+        else:
+            state = source.state.get(stacked)
+            if not state:
+                continue
+            step = float(state["step"])
+            moments = state["exp_avg"], state["exp_avg_sq"]
+        if step == 0:
+            continue
+        exp_avg, exp_avg_sq = (_agent_slice(m, i, p.shape) for m in moments)
+        target.state[p] = {
+            "step": th.tensor(step, dtype=th.float32),
+            "exp_avg": exp_avg,
+            "exp_avg_sq": exp_avg_sq,
+        }
+
+
+def _agent_slice(stacked: th.Tensor, i: int, shape: th.Size) -> th.Tensor:
+    """Agent ``i``'s part of a stacked tensor in an ``nn.Linear``'s layout."""
+    part = stacked[i].detach()
+    if part.dim() == 2 and part.shape[0] == 1:  # a bias [1, out]
+        part = part[0]
+    elif part.dim() == 2:  # a weight [in, out]
+        part = part.T
+    return part.reshape(shape).clone()
+
+
+def _progress_bar(total: int) -> Any:
+    try:
+        from tqdm.rich import tqdm
+    except ImportError:  # pragma: no cover
+        from tqdm import tqdm
+    return tqdm(total=total)
+
+
+__all__ = ["PER_AGENT_KEYWORDS", "SHARED_KEYWORDS", "ContinuingSACPopulation"]

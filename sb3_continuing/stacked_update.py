@@ -1,0 +1,365 @@
+"""K agents' SAC networks stacked, and one update of all of them in the same operations.
+
+:class:`~sb3_continuing.population.ContinuingSACPopulation` keeps the networks of its K agents
+as stacked tensors: a linear layer of every agent is one weight ``[K, in, out]`` and one bias
+``[K, 1, out]`` (contiguous, so each product is one ``torch.baddbmm``), per-agent values are
+``(K, 1, 1)`` tensors. :class:`StackedSAC` runs ContinuingSAC's fast update
+(:meth:`~sb3_continuing.ContinuingSAC.train` with ``fast_update=True``) on all K agents at
+once, in the same order, with the same rules: the functions of :mod:`sb3_continuing.sac_losses`
+and :func:`~sb3_continuing.policy_objective.policy_loss`, which reduce over the batch only.
+Each loss is one value per agent; their sum is back-propagated once, which gives every agent
+exactly its own gradient (no parameter is shared). The pieces of the fast path carry over:
+
+- Adam is elementwise, so one fused Adam over the stacked tensors is K agents' Adams (their
+  step counts are equal: every agent updates on every step). Per-agent learning rates take
+  :class:`StackedAdam` (a ``(K, 1, 1)`` step size), as does the temperature, whose updates
+  pause per agent (the α̃-toggle).
+- The actor loss's ``min_j Q_j(s, π(s))`` goes through the critics' weights detached: the
+  gradient reaches the actions only (none into the critics' weights).
+- The Polyak update is :func:`~sb3_continuing.fast_update.polyak_update_foreach` on the stacked
+  tensors.
+
+The random draws (batch indices, the reparameterisation noise) come in from the caller, drawn
+from per-agent generators, so an agent's update does not depend on its neighbours'.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import torch as th
+from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN
+from torch import nn
+
+from sb3_continuing.fast_update import polyak_update_foreach
+from sb3_continuing.policy_objective import policy_loss
+from sb3_continuing.sac_losses import (
+    critic_loss,
+    differential_td_target,
+    entropy_coef_loss,
+    soft_state_value,
+    squashed_gaussian,
+)
+
+
+class StackedMLP:
+    """Linear layers of K agents, ``ReLU`` between them (and after the last with
+    ``final_relu``), as stacked tensors: weights ``[K, in, out]``, biases ``[K, 1, out]``.
+
+    >>> net = StackedMLP.from_linears([[nn.Linear(3, 4), nn.Linear(4, 1)] for _ in range(2)])
+    >>> net.weights[0].shape, net(th.zeros(2, 5, 3)).shape
+    (torch.Size([2, 3, 4]), torch.Size([2, 5, 1]))
+
+    :param weights: one ``[K, in, out]`` tensor per layer.
+    :param biases: one ``[K, 1, out]`` tensor per layer.
+    :param final_relu: a ReLU after the last layer too (an actor's latent network).
+    """
+
+    def __init__(
+        self, weights: list[th.Tensor], biases: list[th.Tensor], final_relu: bool = False
+    ) -> None:
+        self.weights = weights
+        self.biases = biases
+        self.final_relu = final_relu
+
+    @classmethod
+    def from_linears(
+        cls, per_agent: Sequence[Sequence[nn.Linear]], final_relu: bool = False
+    ) -> StackedMLP:
+        """Stack the same layers of K agents (``per_agent[k]`` is agent k's layer list)."""
+        n_layers = len(per_agent[0])
+        weights, biases = [], []
+        for i in range(n_layers):
+            w = th.stack([layers[i].weight.detach().T for layers in per_agent]).contiguous()
+            b = th.stack([layers[i].bias.detach() for layers in per_agent]).unsqueeze(1)
+            weights.append(w.requires_grad_(True))
+            biases.append(b.contiguous().requires_grad_(True))
+        return cls(weights, biases, final_relu)
+
+    def parameters(self) -> list[th.Tensor]:
+        """Weights and biases, layer by layer (the order of ``nn.Linear.parameters``)."""
+        return [t for pair in zip(self.weights, self.biases, strict=True) for t in pair]
+
+    def clone(self) -> StackedMLP:
+        """An independent copy (the target networks), not requiring gradients."""
+        return StackedMLP(
+            [w.detach().clone() for w in self.weights],
+            [b.detach().clone() for b in self.biases],
+            self.final_relu,
+        )
+
+    def __call__(self, x: th.Tensor, detached: bool = False) -> th.Tensor:
+        """``x`` of shape ``[K, batch, in]`` through every agent's own layers.
+
+        :param detached: use the weights without their gradient path (the actor loss's critic:
+            the gradient reaches ``x`` only).
+        """
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            if detached:
+                w, b = w.detach(), b.detach()
+            x = th.baddbmm(b, x, w)
+            if i < last or self.final_relu:
+                x = th.relu(x)
+        return x
+
+    def copy_to_linears(self, k: int, linears: Sequence[nn.Linear]) -> None:
+        """Write agent ``k``'s weights into ordinary ``nn.Linear`` layers."""
+        with th.no_grad():
+            for layer, w, b in zip(linears, self.weights, self.biases, strict=True):
+                layer.weight.copy_(w[k].T)
+                layer.bias.copy_(b[k, 0])
+
+
+class StackedAdam:
+    """Adam on stacked tensors with a step size per agent (PyTorch's Adam arithmetic).
+
+    Each agent's slice follows exactly ``torch.optim.Adam`` with its own step size and step
+    count; ``step(mask)`` skips the agents where ``mask`` is ``False`` (their parameters,
+    moments and step counts stay as they are: a paused temperature).
+
+    :param params: tensors with a leading agent dimension ``K``.
+    :param lr: the step sizes, shape ``(K,)``.
+    """
+
+    def __init__(
+        self,
+        params: list[th.Tensor],
+        lr: th.Tensor,
+        betas: tuple[float, float] = (0.9, 0.999),
+        eps: float = 1e-8,
+    ) -> None:
+        self.params = params
+        self.lr = lr.to(th.float64)
+        self.betas = betas
+        self.eps = eps
+        self.steps = th.zeros(lr.shape[0], dtype=th.float64, device=lr.device)
+        self.exp_avg = [th.zeros_like(p) for p in params]
+        self.exp_avg_sq = [th.zeros_like(p) for p in params]
+
+    def zero_grad(self) -> None:
+        for p in self.params:
+            p.grad = None
+
+    @th.no_grad()
+    def step(self, mask: th.Tensor | None = None) -> None:
+        beta1, beta2 = self.betas
+        moving = None if mask is None else mask.to(th.float64)
+        self.steps += 1 if moving is None else moving
+        steps = self.steps.clamp(min=1)
+        step_size = self.lr / (1 - beta1**steps)  # lr / (1 − β₁ᵗ)
+        bias_correction2_sqrt = (1 - beta2**steps).sqrt()
+        for p, m, v in zip(self.params, self.exp_avg, self.exp_avg_sq, strict=True):
+            if p.grad is None:
+                continue
+            shape = (-1,) + (1,) * (p.dim() - 1)
+            g = p.grad
+            new_m = m.lerp(g, 1 - beta1)
+            new_v = (v * beta2).addcmul_(g, g, value=1 - beta2)
+            denom = (new_v.sqrt() / bias_correction2_sqrt.to(p.dtype).view(shape)).add_(self.eps)
+            new_p = p - step_size.to(p.dtype).view(shape) * new_m / denom
+            if mask is None:
+                m.copy_(new_m)
+                v.copy_(new_v)
+                p.copy_(new_p)
+            else:
+                keep = mask.view(shape)
+                m.copy_(th.where(keep, new_m, m))
+                v.copy_(th.where(keep, new_v, v))
+                p.copy_(th.where(keep, new_p, p))
+
+
+def make_optimizer(
+    params: list[th.Tensor], lr: th.Tensor, per_agent: bool
+) -> th.optim.Optimizer | StackedAdam:
+    """One fused ``torch.optim.Adam`` for a shared step size (each agent's slice then gets
+    exactly its own Adam update), a :class:`StackedAdam` for per-agent step sizes.
+
+    The choice follows the configuration, not the values: changing one agent's step size
+    never changes the arithmetic of the others.
+    """
+    if not per_agent:
+        fused = params[0].device.type in ("cpu", "cuda")
+        return th.optim.Adam(params, lr=float(lr[0]), fused=fused)
+    return StackedAdam(params, lr)
+
+
+@dataclass
+class UpdateSettings:
+    """What an update of the population needs besides the networks (per-agent: ``(K, 1, 1)``).
+
+    :param gamma: γ (shared).
+    :param tau: the Polyak coefficient (shared).
+    :param target_entropy: H̄ per agent.
+    :param policy_action_penalty: λ per agent.
+    :param alpha_tilde: α̃ per agent (used where the α̃-toggle is on).
+    :param policy_objective: ``"sac"``, ``"no_entropy"`` or ``"entropy_only"`` (shared).
+    :param action_dim: ``|A|``.
+    :param epsilon: the squashed Gaussian's ``ε`` (SB3's ``action_dist.epsilon``).
+    """
+
+    gamma: float
+    tau: float
+    target_entropy: th.Tensor
+    policy_action_penalty: th.Tensor
+    alpha_tilde: th.Tensor
+    policy_objective: str
+    action_dim: int
+    epsilon: float = 1e-6
+
+
+class StackedSAC:
+    """The networks, optimizers and temperatures of K SAC agents, and their joint update.
+
+    :param latent: the actors' hidden layers (``final_relu``).
+    :param mu: the actors' mean layers.
+    :param log_std: the actors' log-std layers.
+    :param critics: the twin Q-networks.
+    :param critic_targets: their targets.
+    :param log_ent_coef: log α per agent, ``(K, 1, 1)``.
+    :param actor_lr: step sizes ``(K,)``.
+    :param critic_lr: step sizes ``(K,)``.
+    :param ent_coef_lr: step sizes ``(K,)``; ``None``: a fixed temperature.
+    :param per_agent_rates: whether the actor's and the critics' step sizes are per agent
+        (:class:`StackedAdam`) or shared (fused Adam).
+    """
+
+    def __init__(
+        self,
+        latent: StackedMLP,
+        mu: StackedMLP,
+        log_std: StackedMLP,
+        critics: Sequence[StackedMLP],
+        critic_targets: Sequence[StackedMLP],
+        log_ent_coef: th.Tensor,
+        actor_lr: th.Tensor,
+        critic_lr: th.Tensor,
+        ent_coef_lr: th.Tensor | None,
+        per_agent_rates: tuple[bool, bool] = (False, False),
+    ) -> None:
+        self.latent, self.mu, self.log_std = latent, mu, log_std
+        self.critics = list(critics)
+        self.critic_targets = list(critic_targets)
+        self.log_ent_coef = log_ent_coef.requires_grad_(ent_coef_lr is not None)
+        self.actor_params = latent.parameters() + mu.parameters() + log_std.parameters()
+        self.critic_params = [p for q in self.critics for p in q.parameters()]
+        self.target_params = [p for q in self.critic_targets for p in q.parameters()]
+        self.actor_optimizer = make_optimizer(self.actor_params, actor_lr, per_agent_rates[0])
+        self.critic_optimizer = make_optimizer(self.critic_params, critic_lr, per_agent_rates[1])
+        self.ent_coef_optimizer = (
+            None if ent_coef_lr is None else StackedAdam([self.log_ent_coef], ent_coef_lr)
+        )
+
+    @property
+    def n_agents(self) -> int:
+        return int(self.log_ent_coef.shape[0])
+
+    def action_log_prob(
+        self, obs: th.Tensor, noise: th.Tensor, epsilon: float = 1e-6
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """``a ~ π(·|s)`` and ``log π(a|s)`` (shape ``[K, batch]``) of every agent, for the
+        standard normal draws ``noise`` (``[K, batch, |A|]``)."""
+        h = self.latent(obs)
+        log_std = th.clamp(self.log_std(h), LOG_STD_MIN, LOG_STD_MAX)
+        return squashed_gaussian(self.mu(h), log_std, noise, epsilon)
+
+    def q_values(
+        self, critics: Sequence[StackedMLP], obs: th.Tensor, actions: th.Tensor, detached: bool
+    ) -> list[th.Tensor]:
+        x = th.cat([obs, actions], dim=-1)
+        return [q(x, detached) for q in critics]
+
+    def update(
+        self,
+        obs: th.Tensor,
+        actions: th.Tensor,
+        rewards: th.Tensor,
+        next_obs: th.Tensor,
+        noise: th.Tensor,
+        r_bar: th.Tensor,
+        settings: UpdateSettings,
+        toggle_on: th.Tensor | None = None,
+        q_scale: Callable[[th.Tensor], th.Tensor] | None = None,
+    ) -> dict[str, th.Tensor]:
+        """One gradient step of every agent, in the order of ``ContinuingSAC.train``.
+
+        :param obs: ``[K, batch, obs_dim]`` (and likewise ``actions``, ``next_obs``;
+            ``rewards`` ``[K, batch, 1]``): each agent's own batch.
+        :param noise: ``[2, K, batch, |A|]`` standard normal draws: for ``π(·|s)`` and for
+            ``π(·|s′)``.
+        :param r_bar: R̄ per agent, ``(K, 1, 1)``.
+        :param settings: γ, τ and the per-agent values.
+        :param toggle_on: ``(K,)`` bools: where the α̃-toggle is on (α̂ = α̃, temperature
+            paused); ``None``: off everywhere.
+        :param q_scale: the Q-scaled objective: a function that moves η_Q by the batch's
+            ``min_j Q_j(s, π(s))`` (``[K, batch, 1]``) and returns the new η_Q ``(K,)``;
+            ``None``: the plain objective.
+        :return: per-agent statistics (``(K,)`` tensors, detached) under SB3's log keys.
+        """
+        # Action by the current actor for the sampled state
+        actions_pi, log_prob = self.action_log_prob(obs, noise[0], settings.epsilon)
+        log_prob = log_prob.unsqueeze(-1)
+        stats: dict[str, th.Tensor] = {}
+
+        # Temperature: J(α) = E[−log α·(log π + H̄)] (α detached for the other losses)
+        ent_coef = th.exp(self.log_ent_coef.detach())
+        if self.ent_coef_optimizer is not None:
+            ent_coef_loss = entropy_coef_loss(self.log_ent_coef, log_prob, settings.target_entropy)
+            stats["train/ent_coef_loss"] = ent_coef_loss.detach()
+            moving = None if toggle_on is None else ~toggle_on
+            if moving is None or bool(moving.any()):
+                self.ent_coef_optimizer.zero_grad()
+                ent_coef_loss.sum().backward()
+                self.ent_coef_optimizer.step(moving)
+        stats["train/ent_coef"] = ent_coef.reshape(-1)
+
+        # Critic: y = r − R̄ + γ·(min_j Q̄_j(s′, a′) − α·log π(a′|s′))
+        with th.no_grad():
+            next_actions, next_log_prob = self.action_log_prob(next_obs, noise[1], settings.epsilon)
+            q_next = self.q_values(self.critic_targets, next_obs, next_actions, detached=True)
+            next_q = th.minimum(q_next[0], q_next[1]) if len(q_next) == 2 else q_next[0]
+            for q in q_next[2:]:
+                next_q = th.minimum(next_q, q)
+            next_value = soft_state_value(next_q, ent_coef, next_log_prob.unsqueeze(-1))
+            target_q = differential_td_target(rewards, r_bar, settings.gamma, next_value)
+        current_q = self.q_values(self.critics, obs, actions, detached=False)
+        loss_q = critic_loss(current_q, target_q)
+        stats["train/critic_loss"] = loss_q.detach()
+        self.critic_optimizer.zero_grad()
+        loss_q.sum().backward()
+        self.critic_optimizer.step()
+
+        # Actor: the gradient through min_j Q_j(s, π(s)) reaches the actions only
+        q_pi = self.q_values(self.critics, obs, actions_pi, detached=True)
+        min_q = q_pi[0]
+        for q in q_pi[1:]:
+            min_q = th.minimum(min_q, q)
+        stats["train/q_std"] = min_q.detach().std(dim=(-2, -1))
+        stats["train/neg_log_pi"] = -log_prob.detach().mean(dim=(-2, -1))
+        eta_q = None
+        if q_scale is not None:
+            eta_q = q_scale(min_q.detach())  # η_Q ← 0.99·η_Q + 0.01·max(P95 − P5, 1)
+            stats["train/eta_q"] = eta_q
+        alpha_hat: th.Tensor = ent_coef
+        if toggle_on is not None:
+            alpha_hat = th.where(toggle_on.view(-1, 1, 1), settings.alpha_tilde, ent_coef)
+        loss_pi = policy_loss(
+            min_q,
+            log_prob,
+            actions_pi,
+            alpha_hat,
+            objective=settings.policy_objective,
+            eta_q=1.0 if eta_q is None else eta_q.to(min_q.dtype).view(-1, 1, 1),
+            action_dim=settings.action_dim,
+            q_scaled=eta_q is not None,
+            target_entropy=settings.target_entropy,
+            action_penalty=settings.policy_action_penalty,
+        )
+        stats["train/actor_loss"] = loss_pi.detach()
+        self.actor_optimizer.zero_grad()
+        loss_pi.sum().backward()
+        self.actor_optimizer.step()
+
+        polyak_update_foreach(self.critic_params, self.target_params, settings.tau)
+        return stats

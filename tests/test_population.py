@@ -1,0 +1,268 @@
+"""ContinuingSACPopulation: the same update as ContinuingSAC, independent agents, run folders."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
+
+from sb3_continuing import ContinuingSAC, ContinuingSACPopulation, make_env
+
+ENV = "ContinuingReacher-noreset"
+SMALL: dict[str, Any] = dict(
+    policy_kwargs=dict(net_arch=[32, 32]), batch_size=16, buffer_size=1000, learning_starts=20
+)
+
+
+def _single(seed: int = 0, **kwargs: Any) -> ContinuingSAC:
+    model = ContinuingSAC("MlpPolicy", make_env(ENV), seed=seed, **{**SMALL, **kwargs})
+    model.set_logger(configure(None, []))
+    return model
+
+
+def _batch(seed: int, batch: int = 16) -> tuple[th.Tensor, ...]:
+    g = th.Generator().manual_seed(seed)
+    obs = th.randn(batch, 10, generator=g)
+    actions = th.rand(batch, 2, generator=g) * 2 - 1
+    rewards = th.randn(batch, 1, generator=g)
+    next_obs = th.randn(batch, 10, generator=g)
+    return obs, actions, rewards, next_obs
+
+
+def _single_update(model: ContinuingSAC, batch: tuple[th.Tensor, ...], noise_seed: int) -> None:
+    """One ``train`` step of ``model`` on ``batch`` with the noise of ``th.manual_seed``."""
+    obs, actions, rewards, next_obs = batch
+    samples = ReplayBufferSamples(obs, actions, next_obs, th.zeros_like(rewards), rewards)
+    model.replay_buffer.sample = lambda *args, **kwargs: samples  # type: ignore[method-assign,union-attr]
+    th.manual_seed(noise_seed)
+    model.train(1, obs.shape[0])
+
+
+def _noise(noise_seed: int, batch: int = 16) -> th.Tensor:
+    """The draws the single agent's fast path makes after ``th.manual_seed(noise_seed)``."""
+    th.manual_seed(noise_seed)
+    first = th.empty(batch, 2).normal_()
+    second = th.empty(batch, 2).normal_()
+    return th.stack([first, second])
+
+
+def _params(model: ContinuingSAC) -> dict[str, th.Tensor]:
+    out = {f"policy.{k}": v for k, v in model.policy.state_dict().items()}
+    if model.log_ent_coef is not None:
+        out["log_ent_coef"] = model.log_ent_coef.detach()
+    for name in ("actor", "critic"):
+        optimizer = getattr(model, name).optimizer
+        for j, p in enumerate(optimizer.param_groups[0]["params"]):
+            state = optimizer.state.get(p, {})
+            for key in ("exp_avg", "exp_avg_sq"):
+                if key in state:
+                    out[f"{name}.adam{j}.{key}"] = state[key]
+    return out
+
+
+def _assert_same_update(
+    keywords: dict[str, Any],
+    setup: Any = None,
+    updates: int = 3,
+    per_agent: dict[str, list[Any]] | None = None,
+    index: int = 0,
+) -> None:
+    """Agent ``index`` of a population and a single ContinuingSAC from the same parameters end
+    with the same parameters and Adam moments after ``updates`` steps on the same batches."""
+    per_agent = per_agent or {}
+    seeds = [0, 1, 2][: max(len(v) for v in per_agent.values())] if per_agent else [0]
+    single = _single(seeds[index], **keywords, **{k: v[index] for k, v in per_agent.items()})
+    population = ContinuingSACPopulation(
+        "MlpPolicy", ENV, seeds=seeds, per_agent=per_agent, **{**SMALL, **keywords}
+    )
+    before = _params(population.agent(index))
+    for key, value in _params(single).items():
+        assert th.equal(before[key], value), f"initial {key} differs"
+    for t in range(updates):
+        r_bar = 0.3 * (t + 1)
+        single.r_bar = r_bar
+        for agent in population.agents:
+            agent.r_bar = r_bar
+        if setup is not None:
+            setup(single, t)
+            for agent in population.agents:
+                setup(agent, t)
+        batch = _batch(seed=10 + t)
+        _single_update(single, batch, noise_seed=100 + t)
+        k = population.n_agents
+        stacked = [x.unsqueeze(0).expand(k, *x.shape).contiguous() for x in batch]
+        noise = _noise(100 + t).unsqueeze(1).expand(2, k, 16, 2).contiguous()
+        population.update(*stacked, noise)
+    after = _params(population.agent(index))
+    expected = _params(single)
+    assert set(after) == set(expected)
+    for key, value in expected.items():
+        th.testing.assert_close(after[key], value, rtol=1e-4, atol=1e-5, msg=key)
+    if single.q_scale is not None:
+        assert population.agent(index).q_scale.eta_q == pytest.approx(single.q_scale.eta_q)
+
+
+def test_a_population_of_one_makes_the_update_of_continuing_sac() -> None:
+    _assert_same_update({})
+
+
+def test_the_same_update_with_a_fixed_temperature_and_gamma_tau() -> None:
+    _assert_same_update(dict(ent_coef=0.1, gamma=0.9, tau=0.02))
+
+
+@pytest.mark.parametrize("objective", ["no_entropy", "entropy_only"])
+def test_the_same_update_with_the_diagnostic_policy_objectives(objective: str) -> None:
+    _assert_same_update(dict(policy_objective=objective))
+
+
+def test_the_same_update_with_the_alpha_toggle_on_and_off_and_q_scaling() -> None:
+    def toggle(model: ContinuingSAC, t: int) -> None:
+        assert model.alpha_toggle_state is not None
+        model.alpha_toggle_state.on = t == 1  # off, on (α̃ and paused temperature), off
+
+    _assert_same_update(
+        dict(alpha_toggle=True, alpha_tilde=0.05, ent_coef_learning_rate=1e-3), setup=toggle
+    )
+
+
+def test_the_same_update_with_the_policy_action_penalty_and_target_entropy() -> None:
+    _assert_same_update(dict(policy_action_penalty=0.1, target_entropy=-0.5))
+
+
+def test_the_same_update_for_an_agent_with_its_own_learning_rates() -> None:
+    per_agent = dict(
+        learning_rate=[3e-4, 1e-3],
+        critic_learning_rate=[1e-4, 3e-3],
+        ent_coef_learning_rate=[1e-4, 1e-2],
+        policy_action_penalty=[0.0, 0.05],
+        alpha_tilde=[0.02, 0.1],
+    )
+    _assert_same_update({}, per_agent=per_agent, index=1)
+
+
+def _run(seeds: list[int], per_agent: dict[str, list[Any]], steps: int = 60) -> Any:
+    population = ContinuingSACPopulation(
+        "MlpPolicy", ENV, seeds=seeds, per_agent=per_agent, **SMALL
+    )
+    population.learn(steps)
+    return population
+
+
+def _agent_zero(population: Any) -> dict[str, th.Tensor]:
+    obs, actions, rewards, _ = population.replay_buffer.chronological(0)
+    stacked = population.stacked
+    params = [t[0] for t in stacked.actor_params + stacked.critic_params + stacked.target_params]
+    flat = th.cat([p.flatten() for p in params])
+    return dict(obs=obs, actions=actions, rewards=rewards, params=flat)
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        dict(seeds=[0, 1, 7]),
+        dict(per_agent=dict(learning_rate=[3e-4, 3e-4, 1e-2])),
+        dict(per_agent=dict(reward_action_penalty=[0.0, 0.0, 0.5])),
+    ],
+    ids=["seed", "learning_rate", "reward_action_penalty"],
+)
+def test_agents_are_independent(change: dict[str, Any]) -> None:
+    per_agent = change.get("per_agent", {})
+    baseline = {k: [v[0], v[1], v[0]] for k, v in per_agent.items()}
+    a = _agent_zero(_run([0, 1, 2], baseline))
+    b = _agent_zero(_run(change.get("seeds", [0, 1, 2]), per_agent))
+    for key in a:
+        assert th.equal(a[key], b[key]), key  # bit-identical
+    # and the change is real: agent 2 is not the same (the test can fail)
+
+
+def test_a_changed_agent_does_change() -> None:
+    a = _run([0, 1, 2], {})
+    b = _run([0, 1, 7], {})
+    obs_a = a.replay_buffer.chronological(2)[0]
+    obs_b = b.replay_buffer.chronological(2)[0]
+    assert not th.equal(obs_a, obs_b)
+
+
+def test_warm_up_steps_follow_a_single_run_with_the_same_seed() -> None:
+    population = ContinuingSACPopulation("MlpPolicy", ENV, seeds=[3, 4], **SMALL)
+    population.learn(SMALL["learning_starts"])
+    single = _single(4)
+    single.learn(SMALL["learning_starts"])
+    obs, actions, _, _ = population.replay_buffer.chronological(1)
+    n = SMALL["learning_starts"]
+    np.testing.assert_array_equal(obs.numpy(), single.replay_buffer.observations[:n, 0])  # type: ignore[union-attr]
+    np.testing.assert_array_equal(actions.numpy(), single.replay_buffer.actions[:n, 0])  # type: ignore[union-attr]
+    assert population.agents[1].r_bar == single.r_bar
+
+
+def test_each_agent_writes_the_run_folder_of_a_single_run(tmp_path: Path) -> None:
+    common = dict(SMALL, log_interval_steps=20, tensorboard_log=str(tmp_path / "pop"))
+    population = ContinuingSACPopulation(
+        "MlpPolicy", ENV, seeds=[0, 1], per_agent=dict(r_bar_step_size=[1e-3, 1e-2]), **common
+    )
+    population.learn(60)
+    single = ContinuingSAC(
+        "MlpPolicy", make_env(ENV), seed=0, **{**common, "tensorboard_log": str(tmp_path / "one")}
+    )
+    single.learn(60)
+    dirs = [Path(d) for d in population.agent_run_dirs]
+    assert [d.name for d in dirs] == ["ContinuingSAC_1", "ContinuingSAC_2"]
+    one = Path(single.logger.get_dir())
+    expected_files = {p.name.split(".")[0] for p in one.iterdir()}
+    for k, folder in enumerate(dirs):
+        assert {p.name.split(".")[0] for p in folder.iterdir()} == expected_files
+        with open(folder / "progress.csv") as f, open(one / "progress.csv") as g:
+            rows, single_rows = list(csv.DictReader(f)), list(csv.DictReader(g))
+        assert set(rows[0]) == set(single_rows[0])
+        assert [r["time/total_timesteps"] for r in rows] == ["20", "40", "60"]
+        params = json.loads((folder / "hyperparameters.json").read_text())
+        single_params = json.loads((one / "hyperparameters.json").read_text())
+        assert set(params) == set(single_params)
+        assert params["seed"] == k
+        assert params["r_bar_step_size"] == [1e-3, 1e-2][k]
+        assert float(rows[-1]["continuing/r_bar"]) == pytest.approx(population.agents[k].r_bar)
+
+
+def test_agent_saves_loads_and_predicts(tmp_path: Path) -> None:
+    population = ContinuingSACPopulation("MlpPolicy", ENV, seeds=[0, 1], **SMALL)
+    population.learn(40)
+    agent = population.agent(1)
+    assert agent.replay_buffer.size() == 40  # type: ignore[union-attr]
+    obs = np.zeros((1, 10), dtype=np.float32)
+    action, _ = agent.predict(obs, deterministic=True)
+    agent.save(tmp_path / "agent1")
+    loaded = ContinuingSAC.load(tmp_path / "agent1")
+    np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], action)
+    # the agent goes on alone from where the population left it
+    agent.learn(10, reset_num_timesteps=False)
+    assert agent.num_timesteps == 50
+
+
+@pytest.mark.parametrize(
+    ("keywords", "message"),
+    [
+        (dict(rnd_coef=1.0), "ContinuingSACPopulation does not support rnd_coef=1.0"),
+        (dict(network_reset_interval=100), "does not support network_reset_interval=100"),
+        (dict(critic_mode="fixed"), "does not support critic_mode='fixed'"),
+        (dict(seed=3), "one seed per agent in `seeds`"),
+        (dict(per_agent=dict(gamma=[0.9])), "per_agent['gamma']: not a per-agent setting"),
+        (dict(per_agent=dict(tau=[0.1])), "per_agent['tau']: not a per-agent setting"),
+        (dict(per_agent=dict(learning_rate=[1e-3, 1e-4])), "has 2 values for 1 agents"),
+        (dict(policy_kwargs=dict(net_arch=[8], net_norm="layer")), "plain Linear/ReLU networks"),
+        (dict(learning_rate=lambda p: 1e-3 * p), "needs a constant learning_rate"),
+    ],
+)
+def test_unsupported_settings_are_refused_with_one_line(
+    keywords: dict[str, Any], message: str
+) -> None:
+    with pytest.raises(ValueError, match=re.escape(message)) as error:
+        ContinuingSACPopulation("MlpPolicy", ENV, seeds=[0], **keywords)
+    assert "\n" not in str(error.value)
