@@ -101,7 +101,7 @@ class StackedMLP:
                 w, b = w.detach(), b.detach()
             x = th.baddbmm(b, x, w)
             if i < last or self.final_relu:
-                x = th.relu(x)
+                x = x.relu_()  # in place: baddbmm's backward does not need its output
         return x
 
     def copy_to_linears(self, k: int, linears: Sequence[nn.Linear]) -> None:

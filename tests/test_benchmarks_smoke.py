@@ -23,6 +23,27 @@ def test_speed_prints_a_row_per_task_and_speedup_min_last(capsys) -> None:
     assert min(ratios) == pytest.approx(result, abs=5e-3)
 
 
+def test_population_prints_a_row_per_k_and_aggregate_speedup_last(capsys) -> None:
+    argv = ["--agents", "1", "2", "--steps", "2", "--sb3-steps", "2", "--warmup", "1"]
+    result = _load("population").main([*argv, "--learning-starts", "5", "--threads", "1"])
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert re.fullmatch(r"aggregate_speedup=\d+\.\d{3}", lines[-1])
+    assert float(lines[-1].split("=")[1]) == pytest.approx(result, abs=5e-4)
+    assert re.fullmatch(r"floor_fraction=\d+\.\d{3}", lines[-2])
+    assert "GFLOP/s" in lines[0]
+    assert "update 0.5" in lines[0]  # Reacher, 256×256, batch 256: ~0.57 GFLOP per update
+    rows = [line.split("|")[1].strip() for line in lines if line.startswith("| ")]
+    # one thread: the side-by-side arrangement is the same run, left out
+    assert rows[2:] == [
+        "SB3 SAC, 1 process x 1 thread",
+        "population K=1",
+        "population K=2",
+    ]
+    # without K=8 the largest K is the reference: its ratio to the baseline is the result
+    k2 = next(line for line in lines if line.startswith("| population K=2"))
+    assert float(k2.split("|")[5]) == pytest.approx(result, abs=5e-3)
+
+
 def test_speed_refuses_a_bad_budget() -> None:
     with pytest.raises(SystemExit):
         _load("speed").parse_args(["--steps", "0"])
@@ -71,6 +92,8 @@ def test_compile_experiment_prints_both_rows_and_the_same_update(capsys) -> None
     ("script", "argv", "message"),
     [
         ("speed", ["--envs", "NoSuchTask-noreset"], "unknown task 'NoSuchTask-noreset'"),
+        ("population", ["--env", "Reacher"], "unknown task 'Reacher'"),
+        ("population", ["--agents", "0"], "expected a positive integer, got 0"),
         ("profile_update", ["--env", "Reacher"], "unknown task 'Reacher'"),
         ("two_thread_update", ["--updates", "0"], "expected a positive integer, got 0"),
         ("compile_update", ["--repeats", "x"], "expected a positive integer, got 'x'"),
