@@ -59,6 +59,7 @@ nav:
       - Sweeps on many machines: sweeps.md
       - Checkpoints and resume: long_runs.md
       - Speed and memory: speed.md
+      - Many agents in one process: population.md
   - API reference:
       - sb3_continuing: api/sb3_continuing.md
       - wrappers: api/wrappers.md

@@ -172,41 +172,45 @@ def main(argv: list[str] | None = None) -> float:
         print(json.dumps({"steps_per_s": rate}))
         return rate
     gflops = matmul_gflops(args.threads)
-    one_process = sb3_processes(args, 1, args.threads)
-    # with one thread the two arrangements are the same run
-    side_by_side = sb3_processes(args, args.threads, 1) if args.threads > 1 else None
-    baseline = max(one_process, side_by_side or 0.0)
-    th.set_num_threads(args.threads)
-    results = {k: bench_population(args, k) for k in args.agents}
     env = make_env(args.env)
     obs_dim = int(np.prod(env.observation_space.shape))  # type: ignore[arg-type]
     action_dim = int(np.prod(env.action_space.shape))  # type: ignore[arg-type]
     flops = update_flops(obs_dim, action_dim, [256, 256], SETTINGS["batch_size"])
     floor = gflops * 1e9 / flops
-
     print(
         f"torch {th.__version__} | {cpu_model()} | cores {os.cpu_count()} | threads "
         f"{args.threads} | 256x256x256 float32 product {gflops:.1f} GFLOP/s | {args.env} | "
-        f"update {flops / 1e9:.3f} GFLOP, floor {floor:.0f} agent-updates/s"
+        f"update {flops / 1e9:.3f} GFLOP, floor {floor:.0f} agent-updates/s",
+        flush=True,
     )
-    print("| run | agent-steps/s | agent-updates/s (update alone) | ms per update | ÷ baseline |")
-    print("| --- | ---: | ---: | ---: | ---: |")
+    # rows are printed as they are measured (a long run shows its progress); ratios at the end
+    print("| run | agent-steps/s | agent-updates/s (update alone) | ms per update |", flush=True)
+    print("| --- | ---: | ---: | ---: |")
     threads = f"{args.threads} thread" + ("s" if args.threads > 1 else "")
-    print(
-        f"| SB3 SAC, 1 process x {threads} | {one_process:.1f} | | | {one_process / baseline:.2f} |"
-    )
-    if side_by_side is not None:
+    one_process = sb3_processes(args, 1, args.threads)
+    print(f"| SB3 SAC, 1 process x {threads} | {one_process:.1f} | | |", flush=True)
+    side_by_side = None  # with one thread the two arrangements are the same run
+    if args.threads > 1:
+        side_by_side = sb3_processes(args, args.threads, 1)
         print(
-            f"| SB3 SAC, {args.threads} processes x 1 thread | {side_by_side:.1f} | | | "
-            f"{side_by_side / baseline:.2f} |"
+            f"| SB3 SAC, {args.threads} processes x 1 thread | {side_by_side:.1f} | | |", flush=True
         )
-    for k, r in results.items():
+    baseline = max(one_process, side_by_side or 0.0)
+    th.set_num_threads(args.threads)
+    results = {}
+    for k in args.agents:
+        r = results[k] = bench_population(args, k)
         print(
             f"| population K={k} | {r['agent_steps']:.1f} | {r['agent_updates']:.1f} | "
-            f"{r['ms']:.1f} | {r['agent_steps'] / baseline:.2f} |"
+            f"{r['ms']:.1f} |",
+            flush=True,
         )
-    reference = 8 if 8 in results else max(results)
     print(f"baseline={baseline:.1f} agent-steps/s (the better SB3 arrangement)")
+    print(
+        "agent-steps/s ÷ baseline: "
+        + ", ".join(f"K={k} {r['agent_steps'] / baseline:.2f}" for k, r in results.items())
+    )
+    reference = 8 if 8 in results else max(results)
     print(f"floor_fraction={results[reference]['agent_updates'] / floor:.3f}")
     speedup = results[reference]["agent_steps"] / baseline
     print(f"aggregate_speedup={speedup:.3f}")

@@ -236,7 +236,8 @@ class ContinuingSACPopulation:
         CNN in the population).
     :param env: a ``make_env`` name, or a function that returns a new task (called once per
         agent).
-    :param seeds: one seed per agent (the number of agents K).
+    :param seeds: one seed per agent (the number of agents K); two agents with the same seed
+        and different settings start as two single runs with that seed would.
     :param per_agent: keyword → list with one value per agent, for the keywords of
         :data:`PER_AGENT_KEYWORDS` (τ, λ, α̃, α_R̄, the learning rates, the target entropy).
     :param keywords: every other keyword is one of ContinuingSAC's, shared by all agents; those
@@ -254,8 +255,6 @@ class ContinuingSACPopulation:
         seeds = list(seeds)
         if not seeds or not all(isinstance(s, (int, np.integer)) for s in seeds):
             raise ValueError(f"seeds must be a non-empty list of ints, got {seeds!r}")
-        if len(set(seeds)) != len(seeds):
-            raise ValueError(f"seeds must differ (each agent its own), got {seeds!r}")
         per_agent = {k: list(v) for k, v in (per_agent or {}).items()}
         for name, values in per_agent.items():
             if len(values) != len(seeds):

@@ -40,8 +40,11 @@ def test_population_prints_a_row_per_k_and_aggregate_speedup_last(capsys) -> Non
         "population K=2",
     ]
     # without K=8 the largest K is the reference: its ratio to the baseline is the result
+    ratios = next(line for line in lines if line.startswith("agent-steps/s ÷ baseline"))
+    assert float(ratios.split("K=2 ")[1]) == pytest.approx(result, abs=5e-3)
+    baseline = float(re.match(r"baseline=(\S+)", lines[-4]).group(1))  # type: ignore[union-attr]
     k2 = next(line for line in lines if line.startswith("| population K=2"))
-    assert float(k2.split("|")[5]) == pytest.approx(result, abs=5e-3)
+    assert float(k2.split("|")[2]) / baseline == pytest.approx(result, rel=1e-3)
 
 
 def test_speed_refuses_a_bad_budget() -> None:

@@ -141,15 +141,21 @@ def _storage_url(tmp_path: Path) -> str:
 
 @pytest.fixture
 def capped_learn(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Cut every off-policy ``learn()`` to LEARN_CAP steps (SAC and ContinuingSAC go through it)."""
+    """Cut every off-policy ``learn()`` to LEARN_CAP steps (SAC and ContinuingSAC go through it),
+    and a population's ``learn()`` too."""
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
-    original = OffPolicyAlgorithm.learn
+    from sb3_continuing.population import ContinuingSACPopulation
 
-    def learn(self: Any, total_timesteps: int, *args: Any, **kwargs: Any) -> Any:
-        return original(self, min(int(total_timesteps), LEARN_CAP), *args, **kwargs)
+    for cls in (OffPolicyAlgorithm, ContinuingSACPopulation):
+        original = cls.learn
 
-    monkeypatch.setattr(OffPolicyAlgorithm, "learn", learn)
+        def learn(
+            self: Any, total_timesteps: int, *args: Any, _original: Any = original, **kwargs: Any
+        ) -> Any:
+            return _original(self, min(int(total_timesteps), LEARN_CAP), *args, **kwargs)
+
+        monkeypatch.setattr(cls, "learn", learn)
 
 
 @pytest.mark.parametrize(
