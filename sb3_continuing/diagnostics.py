@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from sb3_continuing.network_reset import reinitialize_
+from sb3_continuing.policies import orthogonal_init_
 
 CRITIC_MODES: tuple[str, ...] = ("learned", "fixed", "reinitialized")
 
@@ -82,4 +83,6 @@ def fixed_behavior_actions(
 def reinitialize_critic_(model: Any) -> None:
     """Draw new critics (and copy them into the targets) for the non-stationary critic."""
     reinitialize_(model.critic)
+    if getattr(model.policy, "ortho_init", False):
+        orthogonal_init_(model.critic)  # the initializer the critic was built with
     model.critic_target.load_state_dict(model.critic.state_dict())

@@ -37,6 +37,8 @@ import numpy as np
 import torch as th
 from torch import nn
 
+from sb3_continuing.policies import initialize_weights_
+
 NETWORK_RESET_VARIANTS: tuple[str, ...] = ("keep_alpha", "alpha", "target_entropy")
 NETWORK_RESET_SCOPES: tuple[str, ...] = ("networks", "agent")
 ALPHA_RANGE: tuple[float, float] = (0.01, 1.0)
@@ -168,6 +170,7 @@ def reset_networks(model: Any, schedule: NetworkReset, scope: str = "networks") 
     resettable_layers(model.critic, "critic")  # both checked before either changes
     reinitialize_(model.actor, "actor")
     reinitialize_(model.critic, "critic")
+    initialize_weights_(model.policy)  # ortho_init: the authors' initializer again
     model.critic_target.load_state_dict(model.critic.state_dict())
     clear_optimizer_(model.actor.optimizer)
     clear_optimizer_(model.critic.optimizer)

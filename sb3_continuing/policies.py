@@ -18,6 +18,9 @@ Two settings of the authors' code (``robot/sim/sac_continuous_action_original.py
   ``ln_elementwise_affine`` is False by default, lines 104, 152–153, 186–188).
 - ``squash_log_std=True``: the actor's log-std is ``−5 + ½·(2 − (−5))·(tanh(x) + 1)``, in
   [−5, 2] (lines 172–173, 211–213), where SB3 clamps ``x`` to [−20, 2].
+- ``ortho_init=True``: every ``Linear`` layer of the actor and the critics starts with
+  orthogonal weights (gain 1) and zero biases (their ``weight_init``, lines 249–253 and
+  263–265), where SB3 keeps PyTorch's default; network resets re-draw the same way.
 
 >>> from sb3_continuing import ContinuingSAC, make_env
 >>> model = ContinuingSAC(
@@ -54,6 +57,31 @@ from torch import nn
 NET_NORMS: tuple[str, ...] = ("layer", "pnorm")
 #: The bounds of the authors' tanh-squashed log-std (their ``LOG_STD_MIN``, ``LOG_STD_MAX``).
 SQUASHED_LOG_STD_RANGE: tuple[float, float] = (-5.0, 2.0)
+
+
+def orthogonal_init_(module: nn.Module) -> None:
+    """Orthogonal weights (gain 1) and zero biases for every ``nn.Linear`` of ``module``.
+
+    >>> layer = nn.Linear(3, 2)
+    >>> orthogonal_init_(layer)
+    >>> th.allclose(layer.weight @ layer.weight.T, th.eye(2), atol=1e-6), layer.bias.tolist()
+    (True, [0.0, 0.0])
+    """
+    for m in module.modules():
+        if isinstance(m, nn.Linear):
+            nn.init.orthogonal_(m.weight)
+            if m.bias is not None:
+                nn.init.zeros_(m.bias)
+
+
+def initialize_weights_(policy: Any) -> None:
+    """The authors' initialization of a policy built with ``ortho_init=True`` (nothing
+    otherwise): :func:`orthogonal_init_` of actor and critics, the targets a copy."""
+    if not getattr(policy, "ortho_init", False):
+        return
+    orthogonal_init_(policy.actor)
+    orthogonal_init_(policy.critic)
+    policy.critic_target.load_state_dict(policy.critic.state_dict())
 
 
 class SquashedLogStd(nn.Module):
@@ -153,6 +181,8 @@ class ContinuingSACPolicy(SACPolicy):
         ``False``: without, as in the authors' code.
     :param squash_log_std: the actor's log-std squashed by tanh into [−5, 2] (the authors'
         code) instead of SB3's clamp to [−20, 2].
+    :param ortho_init: orthogonal weights (gain 1) and zero biases in every ``Linear`` layer of
+        actor and critics (the authors' code) instead of PyTorch's default initialization.
     """
 
     def __init__(
@@ -177,12 +207,14 @@ class ContinuingSACPolicy(SACPolicy):
         norm_actor: bool = False,
         layer_norm_affine: bool = True,
         squash_log_std: bool = False,
+        ortho_init: bool = False,
     ) -> None:
         check_net_norm(net_norm)
         for name, flag in (
             ("norm_actor", norm_actor),
             ("layer_norm_affine", layer_norm_affine),
             ("squash_log_std", squash_log_std),
+            ("ortho_init", ortho_init),
         ):
             if not isinstance(flag, bool):
                 raise TypeError(f"{name} must be a bool, got {flag!r}")
@@ -192,6 +224,7 @@ class ContinuingSACPolicy(SACPolicy):
         self.norm_actor = norm_actor
         self.layer_norm_affine = layer_norm_affine
         self.squash_log_std = squash_log_std
+        self.ortho_init = ortho_init
         super().__init__(
             observation_space,
             action_space,
@@ -210,6 +243,10 @@ class ContinuingSACPolicy(SACPolicy):
             n_critics=n_critics,
             share_features_extractor=share_features_extractor,
         )
+
+    def _build(self, lr_schedule: Schedule) -> None:
+        super()._build(lr_schedule)
+        initialize_weights_(self)  # in place: the optimizers keep their parameters
 
     def make_actor(self, features_extractor: BaseFeaturesExtractor | None = None) -> Actor:
         actor = super().make_actor(features_extractor)
@@ -245,6 +282,7 @@ class ContinuingSACPolicy(SACPolicy):
             norm_actor=self.norm_actor,
             layer_norm_affine=self.layer_norm_affine,
             squash_log_std=self.squash_log_std,
+            ortho_init=self.ortho_init,
         )
         return data
 
@@ -309,6 +347,7 @@ class ContinuingCnnPolicy(ContinuingSACPolicy):
         norm_actor: bool = False,
         layer_norm_affine: bool = True,
         squash_log_std: bool = False,
+        ortho_init: bool = False,
     ) -> None:
         super().__init__(
             observation_space,
@@ -331,6 +370,7 @@ class ContinuingCnnPolicy(ContinuingSACPolicy):
             norm_actor,
             layer_norm_affine,
             squash_log_std,
+            ortho_init,
         )
 
 
@@ -359,6 +399,7 @@ class ContinuingMultiInputPolicy(ContinuingSACPolicy):
         norm_actor: bool = False,
         layer_norm_affine: bool = True,
         squash_log_std: bool = False,
+        ortho_init: bool = False,
     ) -> None:
         super().__init__(
             observation_space,
@@ -381,6 +422,7 @@ class ContinuingMultiInputPolicy(ContinuingSACPolicy):
             norm_actor,
             layer_norm_affine,
             squash_log_std,
+            ortho_init,
         )
 
 

@@ -472,3 +472,34 @@ def test_reward_state_penalty_needs_a_box_observation_space() -> None:
     env = SimpleMultiObsEnv(discrete_actions=False)
     with pytest.raises(TypeError, match="reward_state_penalty needs a Box observation space"):
         ContinuingSAC("MultiInputPolicy", env, reward_state_penalty=0.1, buffer_size=100)
+
+
+def _orthogonal(linear: th.nn.Linear) -> bool:
+    w = linear.weight.detach()
+    gram = w @ w.T if w.shape[0] <= w.shape[1] else w.T @ w
+    return bool(th.allclose(gram, th.eye(gram.shape[0]), atol=1e-5))
+
+
+def test_ortho_init_draws_orthogonal_weights_and_zero_biases_also_at_a_reset() -> None:
+    from sb3_continuing.network_reset import reset_networks
+
+    kwargs = dict(policy_kwargs=dict(net_arch=[16, 8], ortho_init=True), seed=0)
+    model = ContinuingSAC("MlpPolicy", CountingEnv(), network_reset_interval=1000, **kwargs)
+    linears = [
+        m
+        for net in (model.actor, model.critic)
+        for m in net.modules()
+        if isinstance(m, th.nn.Linear)
+    ]
+    assert len(linears) == 4 + 2 * 3  # actor: 2 hidden, mu, log_std; 2 critics x 3
+    assert all(_orthogonal(m) for m in linears)
+    assert all(float(m.bias.abs().max()) == 0.0 for m in linears)
+    for p, q in zip(model.critic.parameters(), model.critic_target.parameters(), strict=True):
+        assert th.equal(p, q)
+    before = [m.weight.detach().clone() for m in linears]
+    reset_networks(model, model.network_reset_state)  # type: ignore[arg-type]
+    assert all(_orthogonal(m) for m in linears)  # the same initializer again
+    assert all(float(m.bias.abs().max()) == 0.0 for m in linears)
+    assert not any(th.equal(b, m.weight) for b, m in zip(before, linears, strict=True))
+    plain = ContinuingSAC("MlpPolicy", CountingEnv(), policy_kwargs=dict(net_arch=[16, 8]))
+    assert float(plain.actor.mu.bias.abs().max()) > 0.0  # PyTorch's default: biases drawn too

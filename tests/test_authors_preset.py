@@ -28,6 +28,7 @@ def test_authors_code_preset_holds_every_authors_setting() -> None:
     assert kwargs["rnd_kwargs"] == {"reward_normalization": "std", "obs_warmup_steps": 50}
     assert kwargs["policy_kwargs"]["squash_log_std"] is True
     assert kwargs["policy_kwargs"]["layer_norm_affine"] is False
+    assert kwargs["policy_kwargs"]["ortho_init"] is True
     paper = load_run_config("ContinuingReacher-noreset", preset="paper").model_kwargs()
     defaults = ("policy_delay", "temperature_loss", "adaptive_target_entropy", "rnd_kwargs")
     assert not set(defaults) & set(paper), "the paper preset keeps ContinuingSAC's defaults"

@@ -68,6 +68,7 @@ CONFIGS: dict[str, dict] = {
             norm_actor=True,
             layer_norm_affine=False,
             squash_log_std=True,
+            ortho_init=True,
         )
     ),
 }

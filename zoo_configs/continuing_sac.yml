@@ -36,7 +36,7 @@ presets:
   # setting where it departs from the paper's text (docs/interventions.md, "The authors' code").
   authors_code:
     <<: *paper
-    policy_kwargs: "dict(net_arch=[256, 256], activation_fn=nn.ReLU, squash_log_std=True, layer_norm_affine=False)"
+    policy_kwargs: "dict(net_arch=[256, 256], activation_fn=nn.ReLU, squash_log_std=True, layer_norm_affine=False, ortho_init=True)"
     critic_learning_rate: 1.0e-3     # q_lr
     ent_coef_learning_rate: 1.0e-3   # q_lr again
     learning_starts: 5000            # uniformly random actions first
