@@ -24,7 +24,8 @@ variants' α or H̄ are drawn at step 0 as well (the agent is built with its dra
 first step).
 
 Re-initialization is in place (``reset_parameters()`` of every layer, the same initializer
-that built it), so every reference to the networks and optimizers stays valid.
+that built it; then, for a policy built with ``ortho_init=True``, orthogonal weights and zero
+biases again), so every reference to the networks and optimizers stays valid.
 :class:`NetworkReset` is plain Python state (the next reset step and its own random generator),
 saved with the model.
 """
