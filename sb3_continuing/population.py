@@ -52,6 +52,7 @@ SelfPopulation = TypeVar("SelfPopulation", bound="ContinuingSACPopulation")
 #: Keywords of ``ContinuingSAC`` that may take one value per agent (``per_agent``).
 PER_AGENT_KEYWORDS: tuple[str, ...] = (
     "reward_action_penalty",
+    "reward_state_penalty",
     "policy_action_penalty",
     "alpha_tilde",
     "r_bar_step_size",
@@ -79,8 +80,10 @@ SHARED_KEYWORDS: tuple[str, ...] = (
     "log_interval_steps",
     "alpha_toggle",
     "alpha_toggle_period",
+    "adaptive_target_entropy",
     "q_scaled_objective",
     "policy_objective",
+    "temperature_loss",
 )
 
 _LEARNING_RATES = ("learning_rate", "critic_learning_rate", "ent_coef_learning_rate")
@@ -301,7 +304,7 @@ class ContinuingSACPopulation:
         if functional_actor(agent.actor) is None or functional_critic(agent.critic) is None:
             raise ValueError(
                 "ContinuingSACPopulation needs plain Linear/ReLU networks on a Box observation "
-                "(no net_norm, CNN or gSDE); got policy_kwargs="
+                "(no net_norm, squash_log_std, CNN or gSDE); got policy_kwargs="
                 f"{agent.policy_kwargs!r}"
             )
         if agent.n_envs != 1:
@@ -361,6 +364,7 @@ class ContinuingSACPopulation:
             policy_action_penalty=per_agent([a.policy_action_penalty for a in self.agents]),
             alpha_tilde=per_agent([a.alpha_tilde for a in self.agents]),
             policy_objective=first.policy_objective,
+            temperature_loss=first.temperature_loss,
             action_dim=int(np.prod(first.action_space.shape)),  # type: ignore[arg-type]
             epsilon=float(first.actor.action_dist.epsilon),
         )
@@ -490,6 +494,11 @@ class ContinuingSACPopulation:
         r_bar = th.tensor(
             [a.r_bar for a in self.agents], dtype=th.float32, device=self.device
         ).view(-1, 1, 1)
+        if self.agents[0].target_entropy_adapter is not None:
+            # H̄ = −|A|·c moves at each period end of the agent's adaptive target entropy
+            self.settings.target_entropy = th.tensor(
+                [float(a.target_entropy) for a in self.agents], device=self.device
+            ).view(-1, 1, 1)
         toggle_on = None
         if self.agents[0].alpha_toggle_state is not None:
             toggle_on = th.tensor(

@@ -197,6 +197,7 @@ class UpdateSettings:
     :param policy_objective: ``"sac"``, ``"no_entropy"`` or ``"entropy_only"`` (shared).
     :param action_dim: ``|A|``.
     :param epsilon: the squashed Gaussian's ``ε`` (SB3's ``action_dist.epsilon``).
+    :param temperature_loss: ``"log_alpha"`` (SB3) or ``"alpha"`` (the authors' code).
     """
 
     gamma: float
@@ -207,6 +208,7 @@ class UpdateSettings:
     policy_objective: str
     action_dim: int
     epsilon: float = 1e-6
+    temperature_loss: str = "log_alpha"
 
 
 class StackedSAC:
@@ -305,7 +307,10 @@ class StackedSAC:
         # Temperature: J(α) = E[−log α·(log π + H̄)] (α detached for the other losses)
         ent_coef = th.exp(self.log_ent_coef.detach())
         if self.ent_coef_optimizer is not None:
-            ent_coef_loss = entropy_coef_loss(self.log_ent_coef, log_prob, settings.target_entropy)
+            weight = self.log_ent_coef  # −log α·(log π + H̄), or −α·(log π + H̄)
+            if settings.temperature_loss == "alpha":
+                weight = self.log_ent_coef.exp()
+            ent_coef_loss = entropy_coef_loss(weight, log_prob, settings.target_entropy)
             stats["train/ent_coef_loss"] = ent_coef_loss.detach()
             moving = None if toggle_on is None else ~toggle_on
             if moving is None or bool(moving.any()):

@@ -100,7 +100,11 @@ def _assert_same_update(
         k = population.n_agents
         stacked = [x.unsqueeze(0).expand(k, *x.shape).contiguous() for x in batch]
         noise = _noise(100 + t).unsqueeze(1).expand(2, k, 16, 2).contiguous()
-        population.update(*stacked, noise)
+        stats = population.update(*stacked, noise)
+        for key in ("train/critic_loss", "train/actor_loss", "train/ent_coef_loss"):
+            if key in single.logger.name_to_value:  # the losses of this step, as logged
+                expected_loss = single.logger.name_to_value[key]
+                assert float(stats[key][index]) == pytest.approx(expected_loss, rel=1e-4), key
     after = _params(population.agent(index))
     expected = _params(single)
     assert set(after) == set(expected)
@@ -130,6 +134,21 @@ def test_the_same_update_with_the_alpha_toggle_on_and_off_and_q_scaling() -> Non
 
     _assert_same_update(
         dict(alpha_toggle=True, alpha_tilde=0.05, ent_coef_learning_rate=1e-3), setup=toggle
+    )
+
+
+def test_the_same_update_with_the_adaptive_target_entropy_and_the_authors_temperature_loss() -> (
+    None
+):
+    def move(model: ContinuingSAC, t: int) -> None:
+        # what the agent's adaptive target entropy does at a period end (H̄ = −|A|·c)
+        model.target_entropy = [1.3, -0.5, 0.2][t]
+        assert model.alpha_toggle_state is not None
+        model.alpha_toggle_state.on = t == 1
+
+    _assert_same_update(
+        dict(alpha_toggle=True, adaptive_target_entropy=True, temperature_loss="alpha"),
+        setup=move,
     )
 
 
