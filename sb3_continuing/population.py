@@ -41,10 +41,16 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.utils import safe_mean
 
 from sb3_continuing.continuing_sac import ContinuingSAC
-from sb3_continuing.fast_update import functional_actor, functional_critic
+from sb3_continuing.fast_update import _flatten_features
 from sb3_continuing.nan_guard import check_finite
 from sb3_continuing.q_scaling import next_eta_q
-from sb3_continuing.stacked_update import StackedAdam, StackedMLP, StackedSAC, UpdateSettings
+from sb3_continuing.stacked_update import (
+    StackedAdam,
+    StackedNet,
+    StackedSAC,
+    UpdateSettings,
+    modules_of,
+)
 from wrappers import make_env
 
 SelfPopulation = TypeVar("SelfPopulation", bound="ContinuingSACPopulation")
@@ -301,10 +307,16 @@ class ContinuingSACPopulation:
 
     # ------------------------------------------------------------------ set-up
     def _check_agent(self, agent: ContinuingSAC) -> None:
-        if functional_actor(agent.actor) is None or functional_critic(agent.critic) is None:
+        actor, critic = agent.actor, agent.critic
+        if not (
+            _flatten_features(actor)
+            and _flatten_features(critic)
+            and not agent.use_sde
+            and all(StackedNet.supports(m) for m in _network_modules(agent))
+        ):
             raise ValueError(
-                "ContinuingSACPopulation needs plain Linear/ReLU networks on a Box observation "
-                "(no net_norm, squash_log_std, CNN or gSDE); got policy_kwargs="
+                "ContinuingSACPopulation needs MLP networks of Linear, ReLU, LayerNorm and PNorm "
+                "on a Box observation (no CNN, other activations or gSDE); got policy_kwargs="
                 f"{agent.policy_kwargs!r}"
             )
         if agent.n_envs != 1:
@@ -313,15 +325,13 @@ class ContinuingSACPopulation:
     def _build_stacked(self) -> None:
         for agent in self.agents:
             self._check_agent(agent)
-        actors = [functional_actor(a.actor) for a in self.agents]
-        critics = [functional_critic(a.critic) for a in self.agents]
-        targets = [functional_critic(a.critic_target) for a in self.agents]
-        latent = StackedMLP.from_linears([a[0] for a in actors], final_relu=True)  # type: ignore[index]
-        mu = StackedMLP.from_linears([[a[1]] for a in actors])  # type: ignore[index]
-        log_std = StackedMLP.from_linears([[a[2]] for a in actors])  # type: ignore[index]
-        n_q = len(critics[0])  # type: ignore[arg-type]
-        q_nets = [StackedMLP.from_linears([c[j] for c in critics]) for j in range(n_q)]  # type: ignore[index]
-        q_targets = [StackedMLP.from_linears([c[j] for c in targets]) for j in range(n_q)]  # type: ignore[index]
+        layer_lists = [_network_modules(a) for a in self.agents]
+        nets = [
+            StackedNet.from_modules([m[j] for m in layer_lists]) for j in range(len(layer_lists[0]))
+        ]
+        n_q = len(self.agents[0].critic.q_networks)
+        latent, mu, log_std = nets[:3]
+        q_nets, q_targets = nets[3 : 3 + n_q], nets[3 + n_q :]
         for q in q_targets:
             for t in q.parameters():
                 t.requires_grad_(False)
@@ -554,19 +564,9 @@ class ContinuingSACPopulation:
             raise IndexError(f"agent index {i} out of range for {self.n_agents} agents")
         agent = self.agents[i]
         s = self.stacked
-        actor = functional_actor(agent.actor)
-        critic = functional_critic(agent.critic)
-        target = functional_critic(agent.critic_target)
-        assert actor is not None
-        assert critic is not None
-        assert target is not None
-        s.latent.copy_to_linears(i, actor[0])
-        s.mu.copy_to_linears(i, [actor[1]])
-        s.log_std.copy_to_linears(i, [actor[2]])
-        for j, q in enumerate(s.critics):
-            q.copy_to_linears(i, critic[j])
-        for j, q in enumerate(s.critic_targets):
-            q.copy_to_linears(i, target[j])
+        nets = [s.latent, s.mu, s.log_std, *s.critics, *s.critic_targets]
+        for net, modules in zip(nets, _network_modules(agent), strict=True):
+            net.copy_to_modules(i, modules)
         _copy_adam_state(s.actor_optimizer, s.actor_params, agent.actor.optimizer, i)
         _copy_adam_state(s.critic_optimizer, s.critic_params, agent.critic.optimizer, i)
         with th.no_grad():
@@ -604,6 +604,19 @@ class ContinuingSACPopulation:
         return [safe_mean([ep["r"] for ep in a.ep_info_buffer]) for a in self.agents]  # type: ignore[union-attr]
 
 
+def _network_modules(agent: ContinuingSAC) -> list[list[th.nn.Module]]:
+    """The layer lists of an agent's networks, in the order the population stacks them: the
+    actor's latent, mean and log-std layers, the Q-networks, their targets."""
+    actor = agent.actor
+    return [
+        modules_of(actor.latent_pi),
+        modules_of(actor.mu),
+        modules_of(actor.log_std),
+        *(modules_of(q) for q in agent.critic.q_networks),
+        *(modules_of(q) for q in agent.critic_target.q_networks),
+    ]
+
+
 def _copy_adam_state(
     source: Any, params: list[th.Tensor], target: th.optim.Optimizer, i: int
 ) -> None:
@@ -631,11 +644,11 @@ def _copy_adam_state(
 
 
 def _agent_slice(stacked: th.Tensor, i: int, shape: th.Size) -> th.Tensor:
-    """Agent ``i``'s part of a stacked tensor in an ``nn.Linear``'s layout."""
+    """Agent ``i``'s part of a stacked tensor in its module's layout."""
     part = stacked[i].detach()
-    if part.dim() == 2 and part.shape[0] == 1:  # a bias [1, out]
+    if part.dim() == 2 and part.shape[0] == 1:  # a bias, a LayerNorm's scale or shift [1, n]
         part = part[0]
-    elif part.dim() == 2:  # a weight [in, out]
+    elif part.dim() == 2:  # a Linear's weight [in, out]
         part = part.T
     return part.reshape(shape).clone()
 

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import torch as th
 from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN
@@ -43,73 +44,132 @@ from sb3_continuing.sac_losses import (
 )
 
 
-class StackedMLP:
-    """Linear layers of K agents, ``ReLU`` between them (and after the last with
-    ``final_relu``), as stacked tensors: weights ``[K, in, out]``, biases ``[K, 1, out]``.
+class StackedNet:
+    """The same layer sequence of K agents with stacked parameters: a ``Linear`` is a weight
+    ``[K, in, out]`` and a bias ``[K, 1, out]`` (one ``torch.baddbmm``), a ``LayerNorm``'s scale
+    and shift are ``[K, 1, n]``; ``ReLU``, :class:`~sb3_continuing.policies.PNorm` and
+    :class:`~sb3_continuing.policies.SquashedLogStd` have no parameters.
 
-    >>> net = StackedMLP.from_linears([[nn.Linear(3, 4), nn.Linear(4, 1)] for _ in range(2)])
-    >>> net.weights[0].shape, net(th.zeros(2, 5, 3)).shape
+    >>> net = StackedNet.from_modules([[nn.Linear(3, 4), nn.ReLU(), nn.Linear(4, 1)]] * 2)
+    >>> net.parameters()[0].shape, net(th.zeros(2, 5, 3)).shape
     (torch.Size([2, 3, 4]), torch.Size([2, 5, 1]))
 
-    :param weights: one ``[K, in, out]`` tensor per layer.
-    :param biases: one ``[K, 1, out]`` tensor per layer.
-    :param final_relu: a ReLU after the last layer too (an actor's latent network).
+    :param layers: ``(kind, tensors, options)`` per layer, ``kind`` one of :data:`KINDS`.
     """
 
-    def __init__(
-        self, weights: list[th.Tensor], biases: list[th.Tensor], final_relu: bool = False
-    ) -> None:
-        self.weights = weights
-        self.biases = biases
-        self.final_relu = final_relu
+    #: The module types a stacked network can hold.
+    KINDS: tuple[str, ...] = ("linear", "relu", "layer_norm", "pnorm", "squash")
+
+    def __init__(self, layers: list[tuple[str, list[th.Tensor], dict[str, float]]]) -> None:
+        self.layers = layers
+
+    @staticmethod
+    def supports(modules: Sequence[nn.Module]) -> bool:
+        """Whether every module is one :meth:`from_modules` can stack."""
+        return all(_kind(m) is not None for m in modules)
 
     @classmethod
-    def from_linears(
-        cls, per_agent: Sequence[Sequence[nn.Linear]], final_relu: bool = False
-    ) -> StackedMLP:
-        """Stack the same layers of K agents (``per_agent[k]`` is agent k's layer list)."""
-        n_layers = len(per_agent[0])
-        weights, biases = [], []
-        for i in range(n_layers):
-            w = th.stack([layers[i].weight.detach().T for layers in per_agent]).contiguous()
-            b = th.stack([layers[i].bias.detach() for layers in per_agent]).unsqueeze(1)
-            weights.append(w.requires_grad_(True))
-            biases.append(b.contiguous().requires_grad_(True))
-        return cls(weights, biases, final_relu)
+    def from_modules(cls, per_agent: Sequence[Sequence[nn.Module]]) -> StackedNet:
+        """Stack the same layers of K agents (``per_agent[k]`` is agent k's module list)."""
+        layers = []
+        for i, first in enumerate(per_agent[0]):
+            module: Any = first
+            kind = _kind(module)
+            if kind is None:
+                raise ValueError(f"a stacked network cannot hold {type(module).__name__}")
+            modules: list[Any] = [agent[i] for agent in per_agent]
+            tensors: list[th.Tensor] = []
+            options: dict[str, float] = {}
+            if kind == "linear":
+                tensors = [
+                    th.stack([m.weight.detach().T for m in modules]).contiguous(),
+                    th.stack([m.bias.detach() for m in modules]).unsqueeze(1).contiguous(),
+                ]
+            elif kind == "layer_norm":
+                options["eps"] = float(module.eps)
+                if module.weight is not None:
+                    tensors = [
+                        th.stack([m.weight.detach() for m in modules]).unsqueeze(1).contiguous(),
+                        th.stack([m.bias.detach() for m in modules]).unsqueeze(1).contiguous(),
+                    ]
+            elif kind == "pnorm":
+                options["eps"] = float(module.eps)
+            elif kind == "squash":
+                options.update(low=float(module.low), high=float(module.high))
+            layers.append((kind, [t.requires_grad_(True) for t in tensors], options))
+        return cls(layers)
 
     def parameters(self) -> list[th.Tensor]:
-        """Weights and biases, layer by layer (the order of ``nn.Linear.parameters``)."""
-        return [t for pair in zip(self.weights, self.biases, strict=True) for t in pair]
+        """Every stacked tensor, in the order of the modules' ``parameters()``."""
+        return [t for _, tensors, _ in self.layers for t in tensors]
 
-    def clone(self) -> StackedMLP:
+    def clone(self) -> StackedNet:
         """An independent copy (the target networks), not requiring gradients."""
-        return StackedMLP(
-            [w.detach().clone() for w in self.weights],
-            [b.detach().clone() for b in self.biases],
-            self.final_relu,
+        return StackedNet(
+            [(kind, [t.detach().clone() for t in ts], dict(o)) for kind, ts, o in self.layers]
         )
 
     def __call__(self, x: th.Tensor, detached: bool = False) -> th.Tensor:
         """``x`` of shape ``[K, batch, in]`` through every agent's own layers.
 
-        :param detached: use the weights without their gradient path (the actor loss's critic:
-            the gradient reaches ``x`` only).
+        :param detached: use the parameters without their gradient path (the actor loss's
+            critic: the gradient reaches ``x`` only).
         """
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+        after_product = False
+        for kind, tensors, options in self.layers:
             if detached:
-                w, b = w.detach(), b.detach()
-            x = th.baddbmm(b, x, w)
-            if i < last or self.final_relu:
-                x = x.relu_()  # in place: baddbmm's backward does not need its output
+                tensors = [t.detach() for t in tensors]
+            if kind == "linear":
+                x = th.baddbmm(tensors[1], x, tensors[0])
+            elif kind == "relu":
+                # in place right after a product: baddbmm's backward does not need its output
+                x = x.relu_() if after_product else th.relu(x)
+            elif kind == "layer_norm":
+                x = nn.functional.layer_norm(x, x.shape[-1:], eps=options["eps"])
+                if tensors:
+                    x = th.addcmul(tensors[1], x, tensors[0])  # LayerNorm's affine part
+            elif kind == "pnorm":
+                x = x / x.norm(dim=-1, keepdim=True).clamp_min(options["eps"])
+            else:  # squash: low + ½·(high − low)·(tanh(x) + 1)
+                low, high = options["low"], options["high"]
+                x = low + 0.5 * (high - low) * (th.tanh(x) + 1.0)
+            after_product = kind == "linear"
         return x
 
-    def copy_to_linears(self, k: int, linears: Sequence[nn.Linear]) -> None:
-        """Write agent ``k``'s weights into ordinary ``nn.Linear`` layers."""
+    def copy_to_modules(self, k: int, modules: Sequence[nn.Module]) -> None:
+        """Write agent ``k``'s parameters into ordinary modules (the same layer list)."""
         with th.no_grad():
-            for layer, w, b in zip(linears, self.weights, self.biases, strict=True):
-                layer.weight.copy_(w[k].T)
-                layer.bias.copy_(b[k, 0])
+            layer: Any
+            for (kind, tensors, _), layer in zip(self.layers, modules, strict=True):
+                if kind == "linear":
+                    layer.weight.copy_(tensors[0][k].T)
+                    layer.bias.copy_(tensors[1][k, 0])
+                elif kind == "layer_norm" and tensors:
+                    layer.weight.copy_(tensors[0][k, 0])
+                    layer.bias.copy_(tensors[1][k, 0])
+
+
+def _kind(module: nn.Module) -> str | None:
+    from sb3_continuing.policies import PNorm, SquashedLogStd  # policies imports SB3's SAC
+
+    kinds: dict[type, str] = {
+        nn.Linear: "linear",
+        nn.ReLU: "relu",
+        nn.LayerNorm: "layer_norm",
+        PNorm: "pnorm",
+        SquashedLogStd: "squash",
+    }
+    kind = kinds.get(type(module))
+    if kind == "linear" and module.bias is None:
+        return None
+    if kind == "layer_norm" and (module.weight is None) != (module.bias is None):
+        return None
+    return kind
+
+
+def modules_of(module: nn.Module) -> list[nn.Module]:
+    """The layer list of a ``Sequential`` (or a lone layer)."""
+    return list(module) if isinstance(module, nn.Sequential) else [module]
 
 
 class StackedAdam:
@@ -214,9 +274,10 @@ class UpdateSettings:
 class StackedSAC:
     """The networks, optimizers and temperatures of K SAC agents, and their joint update.
 
-    :param latent: the actors' hidden layers (``final_relu``).
+    :param latent: the actors' hidden layers (SB3's ``latent_pi``).
     :param mu: the actors' mean layers.
-    :param log_std: the actors' log-std layers.
+    :param log_std: the actors' log-std layers (a ``Linear``, or with the authors' tanh
+        squashing a ``Linear`` and a ``SquashedLogStd``).
     :param critics: the twin Q-networks.
     :param critic_targets: their targets.
     :param log_ent_coef: log α per agent, ``(K, 1, 1)``.
@@ -229,11 +290,11 @@ class StackedSAC:
 
     def __init__(
         self,
-        latent: StackedMLP,
-        mu: StackedMLP,
-        log_std: StackedMLP,
-        critics: Sequence[StackedMLP],
-        critic_targets: Sequence[StackedMLP],
+        latent: StackedNet,
+        mu: StackedNet,
+        log_std: StackedNet,
+        critics: Sequence[StackedNet],
+        critic_targets: Sequence[StackedNet],
         log_ent_coef: th.Tensor,
         actor_lr: th.Tensor,
         critic_lr: th.Tensor,
@@ -263,11 +324,11 @@ class StackedSAC:
         """``a ~ π(·|s)`` and ``log π(a|s)`` (shape ``[K, batch]``) of every agent, for the
         standard normal draws ``noise`` (``[K, batch, |A|]``)."""
         h = self.latent(obs)
-        log_std = th.clamp(self.log_std(h), LOG_STD_MIN, LOG_STD_MAX)
+        log_std = th.clamp(self.log_std(h), LOG_STD_MIN, LOG_STD_MAX)  # SB3's clamp
         return squashed_gaussian(self.mu(h), log_std, noise, epsilon)
 
     def q_values(
-        self, critics: Sequence[StackedMLP], obs: th.Tensor, actions: th.Tensor, detached: bool
+        self, critics: Sequence[StackedNet], obs: th.Tensor, actions: th.Tensor, detached: bool
     ) -> list[th.Tensor]:
         x = th.cat([obs, actions], dim=-1)
         return [q(x, detached) for q in critics]

@@ -152,6 +152,23 @@ def test_the_same_update_with_the_adaptive_target_entropy_and_the_authors_temper
     )
 
 
+@pytest.mark.parametrize(
+    "policy_kwargs",
+    [
+        dict(net_norm="layer"),
+        dict(net_norm="layer", norm_actor=True),
+        dict(net_norm="pnorm", norm_actor=True),
+        dict(net_norm="layer", norm_actor=True, layer_norm_affine=False, squash_log_std=True),
+    ],
+    ids=["layer_norm", "layer_norm_both", "pnorm_both", "authors_ln_tanh_log_std"],
+)
+def test_the_same_update_with_normalized_networks(policy_kwargs: dict[str, Any]) -> None:
+    _assert_same_update(
+        dict(policy_kwargs=dict(net_arch=[32, 32], **policy_kwargs), alpha_toggle=True),
+        setup=lambda model, t: setattr(model.alpha_toggle_state, "on", t == 2),
+    )
+
+
 def test_the_same_update_with_the_policy_action_penalty_and_target_entropy() -> None:
     _assert_same_update(dict(policy_action_penalty=0.1, target_entropy=-0.5))
 
@@ -275,7 +292,7 @@ def test_agent_saves_loads_and_predicts(tmp_path: Path) -> None:
         (dict(per_agent=dict(gamma=[0.9])), "per_agent['gamma']: not a per-agent setting"),
         (dict(per_agent=dict(tau=[0.1])), "per_agent['tau']: not a per-agent setting"),
         (dict(per_agent=dict(learning_rate=[1e-3, 1e-4])), "has 2 values for 1 agents"),
-        (dict(policy_kwargs=dict(net_arch=[8], net_norm="layer")), "plain Linear/ReLU networks"),
+        (dict(policy_kwargs=dict(net_arch=[8], activation_fn=th.nn.Tanh)), "Linear, ReLU,"),
         (dict(learning_rate=lambda p: 1e-3 * p), "needs a constant learning_rate"),
     ],
 )
