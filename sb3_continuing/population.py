@@ -31,6 +31,7 @@ networks, optimizer state and replay buffer into its ``ContinuingSAC`` (save, lo
 from __future__ import annotations
 
 import inspect
+from collections import defaultdict
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
@@ -38,6 +39,7 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.utils import safe_mean
 
 from sb3_continuing.continuing_sac import ContinuingSAC
@@ -66,6 +68,7 @@ PER_AGENT_KEYWORDS: tuple[str, ...] = (
     "critic_learning_rate",
     "ent_coef_learning_rate",
     "target_entropy",
+    "rnd_coef",
 )
 
 #: Shared keywords that may differ from ``ContinuingSAC``'s defaults; every other keyword
@@ -90,6 +93,7 @@ SHARED_KEYWORDS: tuple[str, ...] = (
     "q_scaled_objective",
     "policy_objective",
     "temperature_loss",
+    "rnd_kwargs",
 )
 
 _LEARNING_RATES = ("learning_rate", "critic_learning_rate", "ent_coef_learning_rate")
@@ -282,6 +286,8 @@ class ContinuingSACPopulation:
             task = make_env(env) if isinstance(env, str) else env()
             self.agents.append(ContinuingSAC(policy, task, seed=seed, **agent_keywords))
         first = self.agents[0]
+        if len({agent.rnd is None for agent in self.agents}) > 1:
+            raise ValueError("per_agent['rnd_coef'] must be set for every agent or for none")
         self.device = first.device
         self.n_agents = len(self.agents)
         self.num_timesteps = 0
@@ -304,6 +310,13 @@ class ContinuingSACPopulation:
         self.generators = [
             th.Generator(device=self.device).manual_seed(seed) for seed in self.seeds
         ]
+        # RND's mask is drawn inside the agent's own code, from torch's CPU generator: each
+        # agent gets its own state of it
+        self._rnd_rng_states: list[th.Tensor] | None = None
+        if first.rnd is not None:
+            self._rnd_rng_states = [
+                th.Generator().manual_seed(seed + 1).get_state() for seed in self.seeds
+            ]
 
     # ------------------------------------------------------------------ set-up
     def _check_agent(self, agent: ContinuingSAC) -> None:
@@ -504,6 +517,8 @@ class ContinuingSACPopulation:
         r_bar = th.tensor(
             [a.r_bar for a in self.agents], dtype=th.float32, device=self.device
         ).view(-1, 1, 1)
+        if self._rnd_rng_states is not None:
+            rewards = self._with_intrinsic_rewards(obs, actions, rewards, next_obs)
         if self.agents[0].target_entropy_adapter is not None:
             # H̄ = −|A|·c moves at each period end of the agent's adaptive target entropy
             self.settings.target_entropy = th.tensor(
@@ -530,6 +545,26 @@ class ContinuingSACPopulation:
         self._last_stats = stats
         return stats
 
+    def _with_intrinsic_rewards(
+        self, obs: th.Tensor, actions: th.Tensor, rewards: th.Tensor, next_obs: th.Tensor
+    ) -> th.Tensor:
+        """RND, agent by agent with the agent's own code (``_interventions_before_batch``: its
+        intrinsic reward and predictor step; not stacked), its Bernoulli mask drawn from the
+        agent's own CPU random state: the rewards ``r + c_int·r_int`` of the critic target."""
+        assert self._rnd_rng_states is not None
+        out = []
+        with th.random.fork_rng(devices=[]):
+            for k, agent in enumerate(self.agents):
+                th.set_rng_state(self._rnd_rng_states[k])
+                agent._train_stats = defaultdict(list)  # this step's values only
+                data = ReplayBufferSamples(
+                    obs[k], actions[k], next_obs[k], th.zeros_like(rewards[k]), rewards[k]
+                )
+                agent._interventions_before_batch(data)
+                out.append(agent._with_intrinsic_reward(rewards[k]))
+                self._rnd_rng_states[k] = th.get_rng_state()
+        return th.stack(out)
+
     def _move_eta_q(self, min_q: th.Tensor) -> th.Tensor:
         """η_Q of every agent moved by its batch's min-Q values (the Q-scaled objective)."""
         assert self.eta_q is not None
@@ -547,6 +582,8 @@ class ContinuingSACPopulation:
         }
         for k, agent in enumerate(self.agents):
             agent._n_updates = self._n_updates
+            for key, logged in agent._train_stats.items():  # RND's, logged by the agent
+                agent.logger.record(key, logged[-1])
             for key, per_agent in values.items():
                 if "loss" in key:
                     check_finite(key, per_agent[k], self.num_timesteps)

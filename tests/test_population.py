@@ -46,9 +46,12 @@ def _single_update(model: ContinuingSAC, batch: tuple[th.Tensor, ...], noise_see
     model.train(1, obs.shape[0])
 
 
-def _noise(noise_seed: int, batch: int = 16) -> th.Tensor:
-    """The draws the single agent's fast path makes after ``th.manual_seed(noise_seed)``."""
+def _noise(noise_seed: int, batch: int = 16, rnd: bool = False) -> th.Tensor:
+    """The draws the single agent's fast path makes after ``th.manual_seed(noise_seed)`` (after
+    RND's Bernoulli mask with ``rnd``)."""
     th.manual_seed(noise_seed)
+    if rnd:
+        th.rand(batch)
     first = th.empty(batch, 2).normal_()
     second = th.empty(batch, 2).normal_()
     return th.stack([first, second])
@@ -99,7 +102,11 @@ def _assert_same_update(
         _single_update(single, batch, noise_seed=100 + t)
         k = population.n_agents
         stacked = [x.unsqueeze(0).expand(k, *x.shape).contiguous() for x in batch]
-        noise = _noise(100 + t).unsqueeze(1).expand(2, k, 16, 2).contiguous()
+        rnd = single.rnd is not None
+        noise = _noise(100 + t, rnd=rnd).unsqueeze(1).expand(2, k, 16, 2).contiguous()
+        if rnd:  # the mask of the single agent's draw, from each agent's own random state
+            th.manual_seed(100 + t)
+            population._rnd_rng_states = [th.get_rng_state() for _ in range(k)]
         stats = population.update(*stacked, noise)
         for key in ("train/critic_loss", "train/actor_loss", "train/ent_coef_loss"):
             if key in single.logger.name_to_value:  # the losses of this step, as logged
@@ -169,6 +176,18 @@ def test_the_same_update_with_normalized_networks(policy_kwargs: dict[str, Any])
     )
 
 
+def test_the_same_update_with_rnd() -> None:
+    _assert_same_update(dict(rnd_coef=1.0, rnd_kwargs=dict(hidden_dim=16, output_dim=8)))
+
+
+def test_the_same_update_for_an_agent_with_its_own_rnd_coefficient() -> None:
+    _assert_same_update(
+        dict(rnd_kwargs=dict(hidden_dim=16, output_dim=8)),
+        per_agent=dict(rnd_coef=[0.3, 3.0]),
+        index=1,
+    )
+
+
 def test_the_same_update_with_the_policy_action_penalty_and_target_entropy() -> None:
     _assert_same_update(dict(policy_action_penalty=0.1, target_entropy=-0.5))
 
@@ -185,8 +204,9 @@ def test_the_same_update_for_an_agent_with_its_own_learning_rates() -> None:
 
 
 def _run(seeds: list[int], per_agent: dict[str, list[Any]], steps: int = 60) -> Any:
+    rnd = dict(rnd_kwargs=dict(hidden_dim=16, output_dim=8)) if "rnd_coef" in per_agent else {}
     population = ContinuingSACPopulation(
-        "MlpPolicy", ENV, seeds=seeds, per_agent=per_agent, **SMALL
+        "MlpPolicy", ENV, seeds=seeds, per_agent=per_agent, **SMALL, **rnd
     )
     population.learn(steps)
     return population
@@ -206,8 +226,10 @@ def _agent_zero(population: Any) -> dict[str, th.Tensor]:
         dict(seeds=[0, 1, 7]),
         dict(per_agent=dict(learning_rate=[3e-4, 3e-4, 1e-2])),
         dict(per_agent=dict(reward_action_penalty=[0.0, 0.0, 0.5])),
+        dict(per_agent=dict(rnd_coef=[1.0, 1.0, 3.0])),
+        dict(seeds=[0, 1, 7], per_agent=dict(rnd_coef=[1.0, 1.0, 1.0])),
     ],
-    ids=["seed", "learning_rate", "reward_action_penalty"],
+    ids=["seed", "learning_rate", "reward_action_penalty", "rnd_coef", "seed_with_rnd"],
 )
 def test_agents_are_independent(change: dict[str, Any]) -> None:
     per_agent = change.get("per_agent", {})
@@ -285,7 +307,7 @@ def test_agent_saves_loads_and_predicts(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("keywords", "message"),
     [
-        (dict(rnd_coef=1.0), "ContinuingSACPopulation does not support rnd_coef=1.0"),
+        (dict(policy_delay=2), "ContinuingSACPopulation does not support policy_delay=2"),
         (dict(network_reset_interval=100), "does not support network_reset_interval=100"),
         (dict(critic_mode="fixed"), "does not support critic_mode='fixed'"),
         (dict(seed=3), "one seed per agent in `seeds`"),
@@ -302,3 +324,10 @@ def test_unsupported_settings_are_refused_with_one_line(
     with pytest.raises(ValueError, match=re.escape(message)) as error:
         ContinuingSACPopulation("MlpPolicy", ENV, seeds=[0], **keywords)
     assert "\n" not in str(error.value)
+
+
+def test_rnd_on_some_agents_only_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"per_agent\['rnd_coef'\] must be set for every agent"):
+        ContinuingSACPopulation(
+            "MlpPolicy", ENV, seeds=[0, 1], per_agent=dict(rnd_coef=[None, 1.0])
+        )
