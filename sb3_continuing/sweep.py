@@ -78,6 +78,7 @@ import multiprocessing
 import os
 import re
 import shutil
+import socket
 import sys
 import time
 import warnings
@@ -90,15 +91,17 @@ import optuna
 from optuna.storages import BaseStorage, RDBStorage
 from optuna.trial import FrozenTrial, TrialState
 
-from sb3_continuing.cli import ArgumentParser, run_main, wants_verbose
+from sb3_continuing.cli import ArgumentParser, run_main, script_command, wants_verbose
 from sb3_continuing.config import BUDGETS, Experiment, load_experiment
 from sb3_continuing.trials import (
     Reporter,
     RetryStale,
+    StorageWait,
     TrialInterrupted,
     resume_folder,
     revive,
     run_trial,
+    storage_errors,
 )
 
 PROG = "python -m sb3_continuing.sweep"
@@ -126,11 +129,11 @@ def is_journal(url: str) -> bool:
 def normalize_url(url: str) -> str:
     """``postgresql://`` with the installed driver: SQLAlchemy 2.1 means psycopg 3 by it, this
     project installs psycopg2 (``postgresql+psycopg2://``)."""
-    if url.startswith(("postgresql://", "postgres://")):
-        import importlib.util
-
-        if importlib.util.find_spec("psycopg") is None and importlib.util.find_spec("psycopg2"):
-            return "postgresql+psycopg2://" + url.split("://", 1)[1]
+    psycopg2_only = importlib.util.find_spec("psycopg") is None and importlib.util.find_spec(
+        "psycopg2"
+    )
+    if url.startswith(("postgresql://", "postgres://")) and psycopg2_only:
+        return "postgresql+psycopg2://" + url.split("://", 1)[1]
     return url
 
 
@@ -222,11 +225,9 @@ def dashboard_command(url: str) -> str:
     bare = without_password(target)
     exe = "optuna-dashboard"
     if shutil.which(exe) is None:
-        beside = Path(sys.executable).parent / exe
-        if beside.is_file():
-            exe = str(beside)
-        elif importlib.util.find_spec("optuna_dashboard") is None:
+        if not (Path(sys.executable).parent / exe).is_file():
             return f"pip install optuna-dashboard, then: {exe} {bare}"
+        exe = script_command(exe)  # .venv/bin/optuna-dashboard: make demo does not activate
     note = "  (password left out: libpq reads PGPASSWORD or ~/.pgpass)" if bare != target else ""
     return f"{exe} {bare}{note}"
 
@@ -342,7 +343,7 @@ PointKey = tuple[str, int]
 
 def point_of(trial: FrozenTrial) -> PointKey | None:
     """A trial's grid point ``(setting, seed)`` (None before it was given one)."""
-    if "setting" not in trial.params:
+    if "setting" not in trial.params or "seed" not in trial.params:
         return None
     return str(trial.params["setting"]), int(trial.params["seed"])
 
@@ -410,7 +411,8 @@ def grid_status(study: optuna.Study, n_points: int) -> GridStatus:
         waiting=sum(t.state == TrialState.WAITING for t in trials),
         running=sum(t.state == TrialState.RUNNING for t in trials),
         failed=sum(
-            t.state == TrialState.FAIL and "interrupted" not in t.user_attrs for t in trials
+            t.state == TrialState.FAIL and not {"interrupted", "contact"} & set(t.user_attrs)
+            for t in trials
         ),
         unstarted=len(set(range(n_points)) - started),
         left=left,
@@ -472,14 +474,14 @@ def describe_point(trial: FrozenTrial) -> str:
     return f"setting={key[0]} seed={key[1]}" if key else "(no point yet)"
 
 
-def reporter(exp: Experiment) -> Reporter:
+def reporter(exp: Experiment, max_retries: int) -> Reporter:
     """The progress lines and bar of a sweep (finished = points complete)."""
     n_points = len(exp.grid())
 
     def finished(trials: list[FrozenTrial]) -> int:
         return len({point_of(t) for t in trials if t.state == TrialState.COMPLETE} - {None})
 
-    return Reporter(n_points, describe_point, finished)
+    return Reporter(n_points, describe_point, finished, max_retries)
 
 
 def open_study(spec: SweepSpec, exp: Experiment) -> optuna.Study:
@@ -508,30 +510,52 @@ def work(spec: SweepSpec, progress: Reporter | None = None) -> GridStatus:
     def objective(trial: optuna.Trial, callbacks: list[Any]) -> float:
         return run_point(spec, exp, trial, callbacks)
 
+    wait = StorageWait(f"worker {os.getpid()} on {socket.gethostname()}")
     while True:
-        optuna.storages.fail_stale_trials(study)  # dead workers' trials -> FAIL -> queued again
-        status = grid_status(study, n_points)
-        if progress is not None:
-            progress.poll(study.get_trials(deepcopy=False))
-        if status.done:
+        try:
+            status = _step(spec, study, objective, n_points, progress)
+            wait.ok()
+        except storage_errors() as exc:  # the network is down: wait for it, lose nothing
+            wait.failed(exc)
+            time.sleep(spec.poll_s)
+            continue
+        if status is not None:
             return status
-        if status.waiting or status.unstarted:
-            outcome = run_trial(
-                study,
-                objective,
-                heartbeat_interval=spec.heartbeat_interval,
-                max_retries=spec.max_retries,
-            )
-            if outcome.state == "lost":
-                print(f"{outcome.message}", file=sys.stderr, flush=True)
-            if outcome.state == "interrupted":
-                if progress is not None:
-                    progress.poll(study.get_trials(deepcopy=False))
-                return grid_status(study, n_points)
-        elif status.running:
-            time.sleep(spec.poll_s)  # others are running the rest, or died: wait and look again
-        else:
-            return status  # what is left failed more often than --max-retries
+
+
+def _step(
+    spec: SweepSpec,
+    study: optuna.Study,
+    objective: Any,
+    n_points: int,
+    progress: Reporter | None,
+) -> GridStatus | None:
+    """One look at the study and at most one trial; the final status once there is no more to
+    do (or a trial was interrupted), else None."""
+    optuna.storages.fail_stale_trials(study)  # dead workers' trials -> FAIL -> queued again
+    status = grid_status(study, n_points)
+    if progress is not None:
+        progress.poll(study.get_trials(deepcopy=False))
+    if status.done:
+        return status
+    if status.waiting or status.unstarted:
+        outcome = run_trial(
+            study,
+            objective,
+            heartbeat_interval=spec.heartbeat_interval,
+            max_retries=spec.max_retries,
+        )
+        if outcome.state == "lost":
+            print(outcome.message, file=sys.stderr, flush=True)
+        if outcome.state == "interrupted":
+            if progress is not None:
+                progress.poll(study.get_trials(deepcopy=False))
+            return grid_status(study, n_points)
+    elif status.running:
+        time.sleep(spec.poll_s)  # others are running the rest, or died: wait and look again
+    else:
+        return status  # what is left failed more often than --max-retries
+    return None
 
 
 def _work_in_process(spec: SweepSpec) -> None:
@@ -559,7 +583,7 @@ def run_sweep(spec: SweepSpec, n_jobs: int = 1, progress: bool = False) -> GridS
     study = create_sweep_study(spec, exp)
     n_points = len(exp.grid())
     revive(study, point_of, grid_status(study, n_points).complete)
-    report = reporter(exp) if progress else None
+    report = reporter(exp, spec.max_retries) if progress else None
     if report is not None:
         report.start(study.get_trials(deepcopy=False))
     stopped = False
@@ -592,7 +616,8 @@ def _run_processes(
         try:
             time.sleep(spec.poll_s)
             if report is not None:
-                report.poll(study.get_trials(deepcopy=False))
+                with contextlib.suppress(*storage_errors()):  # the workers say it
+                    report.poll(study.get_trials(deepcopy=False))
         except KeyboardInterrupt:
             continue  # the workers got it as well: wait until they have checkpointed
     for p in procs:

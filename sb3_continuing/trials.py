@@ -50,7 +50,7 @@ from optuna.trial import FrozenTrial, TrialState
 from stable_baselines3.common.callbacks import BaseCallback
 
 #: User attributes of a trial that describe one attempt only (not copied into its retry).
-_ATTEMPT_ATTRS = ("error", "interrupted", "skipped", "num_timesteps", "hostname", "lost")
+_ATTEMPT_ATTRS = ("error", "interrupted", "contact", "skipped", "num_timesteps", "hostname")
 
 
 class TrialLost(RuntimeError):
@@ -61,10 +61,38 @@ class TrialInterrupted(RuntimeError):
     """SIGINT / SIGTERM stopped the trial's run after a checkpoint."""
 
 
-def _storage_errors() -> tuple[type[BaseException], ...]:
+def storage_errors() -> tuple[type[BaseException], ...]:
+    """What a storage that cannot be reached raises (SQLAlchemy's errors, socket errors)."""
     import sqlalchemy.exc
 
-    return (sqlalchemy.exc.SQLAlchemyError, OSError)
+    return (sqlalchemy.exc.SQLAlchemyError, optuna.exceptions.StorageInternalError, OSError)
+
+
+def storage_message(exc: BaseException) -> str:
+    """The first line of a storage error, from the driver's error that Optuna wrapped (its own
+    message speaks of "invalid data in the commit" for a network that is down)."""
+    while isinstance(exc, optuna.exceptions.StorageInternalError) and exc.__cause__ is not None:
+        exc = exc.__cause__
+    text = str(getattr(exc, "orig", None) or exc)
+    return next((ln.strip() for ln in text.splitlines() if ln.strip()), type(exc).__name__)
+
+
+class StorageWait:
+    """Say once that the storage does not answer (and once that it answers again)."""
+
+    def __init__(self, who: str) -> None:
+        self.who = who
+        self.down_since: float | None = None
+
+    def failed(self, exc: BaseException) -> None:
+        if self.down_since is None:
+            self.down_since = time.monotonic()
+            _say(f"{self.who}: storage unreachable ({storage_message(exc)}); trying again")
+
+    def ok(self) -> None:
+        if self.down_since is not None:
+            _say(f"{self.who}: storage answers again after {_since(self.down_since):.0f} s")
+            self.down_since = None
 
 
 # ------------------------------------------------------------------------------ retries
@@ -172,7 +200,7 @@ class _Heartbeat:
         while True:
             try:
                 self.storage.record_heartbeat(self.trial_id)
-            except _storage_errors():
+            except storage_errors():
                 pass  # the lease notices, and pauses the run
             if self._stop.wait(self.interval):
                 return
@@ -221,7 +249,7 @@ class TrialLease(BaseCallback):
         """Confirm the lease now (pausing while the storage does not answer)."""
         try:
             state = self._state()
-        except _storage_errors() as exc:
+        except storage_errors() as exc:
             state = self._pause(exc)
         if state != TrialState.RUNNING:
             raise TrialLost(
@@ -242,14 +270,13 @@ class TrialLease(BaseCallback):
         folders = [cb.directory for cb in _checkpointers(self.locals.get("callback"))]
         for folder in folders:
             _unlock_directory(folder)
-        first = next((ln for ln in str(exc).splitlines() if ln.strip()), type(exc).__name__)
-        _say(f"trial {self.number}: storage unreachable ({first.strip()}); run paused")
+        _say(f"trial {self.number}: storage unreachable ({storage_message(exc)}); run paused")
         while True:
             time.sleep(self.interval)
             try:
                 state = self._state()
                 break
-            except _storage_errors():
+            except storage_errors():
                 continue
         self.paused_s += time.monotonic() - start
         if state == TrialState.RUNNING:
@@ -271,7 +298,8 @@ class TrialLease(BaseCallback):
 @dataclass
 class Outcome:
     """How :func:`run_trial` ended: ``state`` is ``complete``, ``pruned``, ``skipped``,
-    ``failed``, ``interrupted`` or ``lost``."""
+    ``failed``, ``interrupted``, ``contact`` (the storage did not answer before or after the
+    run: queued to resume, not counted as a failure) or ``lost``."""
 
     state: str
     trial: FrozenTrial
@@ -311,43 +339,60 @@ def run_trial(
         lease.append(TrialLease(storage, trial._trial_id, trial.number, heartbeat_interval))
     start = time.monotonic()
     state, value, message = TrialState.FAIL, None, ""
+    kind = "failed"
+    attrs: dict[str, str] = {}
     with _Heartbeat(storage, trial._trial_id, heartbeat_interval):
         try:
             value = float(objective(trial, lease))
-            state = TrialState.COMPLETE
+            state, kind = TrialState.COMPLETE, "complete"
         except optuna.TrialPruned as exc:
-            state, message = TrialState.PRUNED, str(exc)
+            state, kind, message = TrialState.PRUNED, "pruned", str(exc)
         except TrialLost as exc:
             return Outcome("lost", _frozen(study, trial), seconds=_since(start), message=str(exc))
         except (TrialInterrupted, KeyboardInterrupt) as exc:
-            trial.set_user_attr("interrupted", str(exc) or "KeyboardInterrupt")
-            message = "interrupted"
+            kind, message = "interrupted", "interrupted"
+            attrs["interrupted"] = str(exc) or "KeyboardInterrupt"
+        except storage_errors() as exc:  # before or after the run: not the point's fault
+            kind, message = "contact", f"storage unreachable ({type(exc).__name__})"
+            attrs["contact"] = message
         except Exception as exc:
             message = f"{type(exc).__name__}: {one_line(exc)}"
-            trial.set_user_attr("error", message)
+            attrs["error"] = message
     seconds = _since(start)
     if value is not None and not math.isfinite(value):
-        state, message = TrialState.FAIL, f"non-finite objective {value}"
-        trial.set_user_attr("error", message)
-    try:
-        study.tell(trial, value if state == TrialState.COMPLETE else None, state=state)
-    except optuna.exceptions.UpdateFinishedTrialError:
-        return Outcome("lost", _frozen(study, trial), seconds=seconds, message="taken over")
-    frozen = _frozen(study, trial)
-    if state == TrialState.COMPLETE:
-        return Outcome("complete", frozen, value=value, seconds=seconds)
-    if state == TrialState.PRUNED:
-        kind = "skipped" if "skipped" in frozen.user_attrs else "pruned"
-        return Outcome(kind, frozen, seconds=seconds, message=message)
-    if message == "interrupted":
-        queue_retry(study, frozen, resume=True, attempt=attempt_of(frozen), reason="interrupted")
-        return Outcome("interrupted", frozen, seconds=seconds, message=message)
-    if attempt_of(frozen) < max_retries:
-        queue_retry(study, frozen, resume=False, attempt=attempt_of(frozen) + 1, reason=message)
-        message += f" (retry {attempt_of(frozen) + 1} of {max_retries} queued)"
-    else:
-        message += f" (no retry left of {max_retries}; the same command again retries it)"
-    return Outcome("failed", frozen, seconds=seconds, message=message)
+        state, kind, message = TrialState.FAIL, "failed", f"non-finite objective {value}"
+        attrs["error"] = message
+    wait = StorageWait(f"trial {trial.number}")
+    told = False
+    while True:  # the run is over: its result waits for the storage
+        try:
+            if not told:
+                for key, text in attrs.items():
+                    trial.set_user_attr(key, text)
+                study.tell(trial, value if state == TrialState.COMPLETE else None, state=state)
+                told = True
+            frozen = _frozen(study, trial)
+            if kind in ("interrupted", "contact"):
+                queue_retry(study, frozen, resume=True, attempt=attempt_of(frozen), reason=kind)
+            elif kind == "failed" and attempt_of(frozen) < max_retries:
+                retry = attempt_of(frozen) + 1
+                queue_retry(study, frozen, resume=False, attempt=retry, reason=message)
+            break
+        except optuna.exceptions.UpdateFinishedTrialError:
+            message = f"trial {trial.number} was taken over by another worker before its end"
+            return Outcome("lost", _frozen(study, trial), seconds=seconds, message=message)
+        except storage_errors() as exc:
+            wait.failed(exc)
+            time.sleep(heartbeat_interval or 1.0)
+    wait.ok()
+    if kind == "pruned" and "skipped" in frozen.user_attrs:
+        kind = "skipped"
+    if kind == "failed":
+        if attempt_of(frozen) < max_retries:
+            message += f" (retry {attempt_of(frozen) + 1} of {max_retries} queued)"
+        else:
+            message += f" (no retry left of {max_retries}; the same command again retries it)"
+    return Outcome(kind, frozen, value=value, seconds=seconds, message=message)
 
 
 def _since(start: float) -> float:
@@ -422,6 +467,7 @@ class Reporter:
     :param total: units to finish (grid points, trials).
     :param describe: a trial's parameters as text.
     :param finished: how many units the study has finished.
+    :param max_retries: retries of a failed trial (to say whether one is queued).
     :param metric: the objective's name.
     """
 
@@ -430,9 +476,11 @@ class Reporter:
         total: int,
         describe: Callable[[FrozenTrial], str],
         finished: Callable[[list[FrozenTrial]], int],
+        max_retries: int,
         metric: str = "avg_reward",
     ) -> None:
         self.total, self.describe, self.finished, self.metric = total, describe, finished, metric
+        self.max_retries = max_retries
         self._seen: set[int] = set()
         self._bar: Any = None
 
@@ -454,7 +502,6 @@ class Reporter:
 
     def poll(self, trials: list[FrozenTrial]) -> None:
         """Print a line for each trial finished since the last poll."""
-        pending = {t.user_attrs.get("retry_of") for t in trials if t.state == TrialState.WAITING}
         done = self.finished(trials)
         for t in sorted(trials, key=lambda t: t.number):
             if t.number in self._seen or not t.state.is_finished() or "skipped" in t.user_attrs:
@@ -466,11 +513,13 @@ class Reporter:
                 what = f"{self.metric}={t.value:.6g} {where}"
             elif "interrupted" in t.user_attrs:
                 what = f"interrupted {where}, checkpointed; it resumes on the next run"
+            elif "contact" in t.user_attrs:
+                what = f"stopped {where}: {t.user_attrs['contact']}; queued to resume"
             elif t.state == TrialState.PRUNED:
                 what = f"pruned at step {t.last_step} {where}"
             else:
                 why = t.user_attrs.get("error", "its worker stopped beating")
-                then = "retry queued" if t.number in pending else "no retry left"
+                then = "retry queued" if attempt_of(t) < self.max_retries else "no retry left"
                 what = f"failed {where}: {why} ({then})"
             self._print(
                 f"trial {t.number} {self.describe(t)}: {what}; "

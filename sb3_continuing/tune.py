@@ -72,7 +72,15 @@ from sb3_continuing.sweep import (
     make_storage,
     mask_password,
 )
-from sb3_continuing.trials import Reporter, TrialInterrupted, resume_folder, revive, run_trial
+from sb3_continuing.trials import (
+    Reporter,
+    StorageWait,
+    TrialInterrupted,
+    resume_folder,
+    revive,
+    run_trial,
+    storage_errors,
+)
 
 PROG = "python -m sb3_continuing.tune"
 
@@ -264,27 +272,44 @@ def work(spec: TuneSpec, n_trials: int, progress: Reporter | None = None) -> boo
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = _study(spec, create=False)
     objective = make_objective(spec)
+    wait = StorageWait(f"worker {os.getpid()}")
     while True:
-        optuna.storages.fail_stale_trials(study)
-        trials = study.get_trials(deepcopy=False)
+        try:
+            outcome = _step(spec, study, objective, n_trials, progress)
+            wait.ok()
+        except storage_errors() as exc:  # the network is down: wait for it, lose nothing
+            wait.failed(exc)
+            time.sleep(1.0)
+            continue
+        if outcome is not None:
+            return outcome == "interrupted"
+
+
+def _step(
+    spec: TuneSpec, study: optuna.Study, objective: Any, n_trials: int, progress: Reporter | None
+) -> str | None:
+    """At most one trial; ``"done"`` or ``"interrupted"`` when the worker should stop."""
+    optuna.storages.fail_stale_trials(study)
+    trials = study.get_trials(deepcopy=False)
+    if progress is not None:
+        progress.poll(trials)
+    waiting = any(t.state == TrialState.WAITING for t in trials)
+    chains = {chain_of(t) for t in trials}
+    if not waiting and len(chains) >= n_trials:
+        return "done"
+    outcome = run_trial(
+        study,
+        objective,
+        heartbeat_interval=spec.heartbeat_interval,
+        max_retries=spec.max_retries,
+    )
+    if outcome.state == "lost":
+        print(outcome.message, file=sys.stderr, flush=True)
+    if outcome.state == "interrupted":
         if progress is not None:
-            progress.poll(trials)
-        waiting = any(t.state == TrialState.WAITING for t in trials)
-        chains = {chain_of(t) for t in trials}
-        if not waiting and len(chains) >= n_trials:
-            return False
-        outcome = run_trial(
-            study,
-            objective,
-            heartbeat_interval=spec.heartbeat_interval,
-            max_retries=spec.max_retries,
-        )
-        if outcome.state == "lost":
-            print(outcome.message, file=sys.stderr, flush=True)
-        if outcome.state == "interrupted":
-            if progress is not None:
-                progress.poll(study.get_trials(deepcopy=False))
-            return True
+            progress.poll(study.get_trials(deepcopy=False))
+        return "interrupted"
+    return None
 
 
 def _work_in_process(spec: TuneSpec, n_trials: int) -> None:
@@ -332,7 +357,7 @@ def run_tuning(spec: TuneSpec, n_jobs: int = 1, progress: bool = False) -> optun
     n_trials = default_n_trials(spec)
     trials = study.get_trials(deepcopy=False)
     revive(study, chain_of, {chain_of(t) for t in trials if t.state != TrialState.FAIL})
-    report = Reporter(n_trials, describe_trial, _finished) if progress else None
+    report = Reporter(n_trials, describe_trial, _finished, spec.max_retries) if progress else None
     if report is not None:
         report.start(study.get_trials(deepcopy=False))
     interrupted = False
@@ -350,7 +375,8 @@ def run_tuning(spec: TuneSpec, n_jobs: int = 1, progress: bool = False) -> optun
                 try:
                     time.sleep(1.0)
                     if report is not None:
-                        report.poll(study.get_trials(deepcopy=False))
+                        with contextlib.suppress(*storage_errors()):
+                            report.poll(study.get_trials(deepcopy=False))
                 except KeyboardInterrupt:
                     interrupted = True  # the workers got it too: wait for their checkpoints
             for proc in procs:
