@@ -62,10 +62,12 @@ class TrialInterrupted(RuntimeError):
 
 
 def storage_errors() -> tuple[type[BaseException], ...]:
-    """What a storage that cannot be reached raises (SQLAlchemy's errors, socket errors)."""
+    """What a storage that cannot be reached raises: SQLAlchemy's errors (the driver's socket
+    errors among them) and Optuna's wrapping of them. Not ``OSError``: a run folder that cannot
+    be written is the point's failure, not the network's."""
     import sqlalchemy.exc
 
-    return (sqlalchemy.exc.SQLAlchemyError, optuna.exceptions.StorageInternalError, OSError)
+    return (sqlalchemy.exc.SQLAlchemyError, optuna.exceptions.StorageInternalError)
 
 
 def storage_message(exc: BaseException) -> str:

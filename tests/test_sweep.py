@@ -201,3 +201,25 @@ def test_unreachable_storage_and_masking(capsys: pytest.CaptureFixture) -> None:
     assert err.count("\n") == 1
     assert "cannot reach storage postgresql+psycopg2://a:***@127.0.0.1:1/x" in err
     assert mask_password("postgresql://u:p@h:1/d") == "postgresql://u:***@h:1/d"
+
+
+@pytest.mark.postgres
+def test_a_url_without_password_takes_it_from_pgpass(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """libpq's own places (here PGPASSFILE) give the password, so it never is in a command."""
+    _postgres_or_skip()
+    url = "postgresql://sb3c@127.0.0.1:5432/sb3c"
+    monkeypatch.delenv("PGPASSWORD", raising=False)
+    monkeypatch.setenv("PGPASSFILE", str(tmp_path / "missing"))
+    with pytest.raises(ValueError, match="no password supplied"):
+        make_storage(url)
+    pgpass = tmp_path / "pgpass"
+    pgpass.write_text("127.0.0.1:5432:sb3c:sb3c:sb3c\n")
+    pgpass.chmod(0o600)
+    monkeypatch.setenv("PGPASSFILE", str(pgpass))
+    storage = make_storage(url)
+    name = f"pgpass-{uuid.uuid4().hex[:8]}"
+    optuna.create_study(study_name=name, storage=storage)
+    assert name in optuna.get_all_study_names(storage)
+    optuna.delete_study(study_name=name, storage=storage)

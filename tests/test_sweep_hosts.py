@@ -230,7 +230,10 @@ def test_two_hosts_a_cut_and_a_return(tmp_path: Path, monkeypatch: pytest.Monkey
         at_cut = {}  # the last logged window and the newest checkpoint of each, at the cut
         for n, t in lost.items():
             run_dir = Path(t.user_attrs["run_dir"])
-            rows = pd.read_csv(run_dir / "progress.csv")["time/total_timesteps"].tolist()
+            progress = run_dir / "progress.csv"
+            rows = []
+            if progress.is_file() and progress.stat().st_size > 0:
+                rows = pd.read_csv(progress)["time/total_timesteps"].tolist()
             steps = [int(p.name.split("_")[1]) for p in (run_dir / "checkpoints").glob("step_*")]
             at_cut[n] = (rows[-1] if rows else 0, max(steps, default=0))
 
@@ -271,10 +274,9 @@ def test_two_hosts_a_cut_and_a_return(tmp_path: Path, monkeypatch: pytest.Monkey
         assert "storage unreachable" in log_a
         assert "Traceback" not in log_a + (tmp_path / "host-b.log").read_text()
         for n, old in lost.items():
-            retry = next(
-                t for t in complete if t.params == old.params and t.user_attrs.get("resume")
-            )
+            retry = next(t for t in complete if t.params == old.params)
             assert retry.user_attrs["hostname"] == "host-b"
+            assert retry.user_attrs["resume"] is True  # from the checkpoint, where there was one
             assert f"trial {n} is FAIL in the storage: another worker took it over" in log_a
         for setting in SETTINGS:
             for seed in range(SEEDS):
