@@ -265,6 +265,7 @@ def test_interrupted_sweep_point_resumes_in_process(tmp_path: Path) -> None:
     assert _rows(run_dir)["time/total_timesteps"].tolist() == [100, 200, 300, 400, 500]
     study = optuna.load_study(study_name="s", storage=spec.storage)
     assert grid_status(study, 1).complete == {("only", 0)}
+    assert study.metric_names == [METRIC_NAME]  # optuna-dashboard: "avg_reward", not "Objective 0"
 
 
 # ----------------------------------------------------------------------------- the dashboard
