@@ -94,3 +94,24 @@ def test_unknown_param_is_one_line(capsys: pytest.CaptureFixture) -> None:
     err = capsys.readouterr().err
     assert err.count("\n") == 1
     assert "argument --param: invalid choice: 'tau'" in err
+
+
+def test_a_line_per_finished_trial_and_the_best(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    import re
+
+    args = ["--env", "ContinuingReacher-reset", "--param", "r_bar_step_size", "--n-trials", "2"]
+    args += ["-n", "200", "--storage", f"sqlite:///{tmp_path / 't.db'}", "--log-dir", str(tmp_path)]
+    args += ["-params", "learning_starts:50", "batch_size:32", "log_interval_steps:100"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    lines = [ln for ln in out.splitlines() if ln.startswith("trial ")]
+    assert len(lines) == 2
+    for k, line in enumerate(lines):
+        assert re.fullmatch(
+            rf"trial {k} r_bar_step_size=\S+: avg_reward=\S+ in \d+\.\d s on \S+; "
+            rf"{k + 1}/2 done, {1 - k} left",
+            line,
+        ), line
+    assert re.search(r"^best trial \d: avg_reward \S+ with \{'r_bar_step_size'", out, re.M)
