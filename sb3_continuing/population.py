@@ -245,14 +245,15 @@ class ContinuingSACPopulation:
     optimizer state and intervention state; ``population.agent(i)`` is agent i as an ordinary
     :class:`~sb3_continuing.ContinuingSAC`.
 
-    :param policy: ``"MlpPolicy"`` (plain ``Linear``/``ReLU`` networks: no layer norm, pnorm or
-        CNN in the population).
+    :param policy: ``"MlpPolicy"`` (MLPs of ``Linear``, ``ReLU`` and optionally layer norm or
+        pnorm, ``policy_kwargs`` as for ``ContinuingSAC``; no CNN extractor or gSDE).
     :param env: a ``make_env`` name, or a function that returns a new task (called once per
         agent).
     :param seeds: one seed per agent (the number of agents K); two agents with the same seed
         and different settings start as two single runs with that seed would.
     :param per_agent: keyword → list with one value per agent, for the keywords of
-        :data:`PER_AGENT_KEYWORDS` (τ, λ, α̃, α_R̄, the learning rates, the target entropy).
+        :data:`PER_AGENT_KEYWORDS` (τ, λ, c_int, α̃, α_R̄, the learning rates, the target
+        entropy).
     :param keywords: every other keyword is one of ContinuingSAC's, shared by all agents; those
         outside :data:`SHARED_KEYWORDS` must keep their defaults.
     """
