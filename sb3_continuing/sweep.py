@@ -23,6 +23,11 @@ Storage
 
 ``--n-jobs K`` starts K worker *processes* on this machine (not threads: one torch thread each).
 
+``--agents-per-process K`` trains up to K points that share task and network shape as one
+:class:`~sb3_continuing.ContinuingSACPopulation` in each worker (settings may differ in the
+per-agent keywords: λ, α̃, α_R̄, learning rates, target entropy); every point is still one
+trial with its own run folder, value and checkpoints (:mod:`sb3_continuing.population_sweep`).
+
 ``--settings PATTERN [PATTERN ...]`` runs only the settings whose names match one of the
 shell-style patterns (``fnmatch``), e.g. ``--settings 'reacher_*'``; the default study name
 then ends in ``-only-{patterns}`` so it does not clash with the full grid's study.
@@ -257,6 +262,8 @@ class SweepSpec:
     settings: tuple[str, ...] = ()
     checkpoint_interval_steps: int = DEFAULT_CHECKPOINT_INTERVAL
     preset: str | None = None  # replaces the experiment file's preset
+    #: points trained together as one population (:mod:`sb3_continuing.population_sweep`).
+    agents_per_process: int = 1
 
 
 def select_settings(exp: Experiment, patterns: Sequence[str]) -> Experiment:
@@ -501,6 +508,11 @@ def work(spec: SweepSpec, progress: Reporter | None = None) -> GridStatus:
     :param progress: print a line per finished trial (the single-process sweep does).
     :return: the final status as this worker saw it.
     """
+    if spec.agents_per_process > 1:
+        from sb3_continuing.population_sweep import work_population
+
+        status: GridStatus = work_population(spec, progress)
+        return status
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     exp = load_sweep_experiment(spec)
@@ -690,6 +702,15 @@ def build_parser() -> ArgumentParser:
         help="checkpoint each run every N steps (0: only on Ctrl-C / SIGTERM); an interrupted "
         f"or dead worker's run resumes from its newest (default {DEFAULT_CHECKPOINT_INTERVAL})",
     )
+    p.add_argument(
+        "--agents-per-process",
+        dest="agents_per_process",
+        type=int,
+        default=1,
+        metavar="K",
+        help="train up to K points that share task and network shape as one population "
+        "(sb3_continuing.population_sweep; default 1: one run at a time)",
+    )
     p.add_argument("--verbose", action="store_true", help="tracebacks for errors")
     return p
 
@@ -706,6 +727,8 @@ def spec_from_args(args: Any) -> SweepSpec:
         raise ValueError("need 0 < --heartbeat-interval < --grace-period")
     if args.max_retries < 0:
         raise ValueError(f"--max-retries must be >= 0, got {args.max_retries}")
+    if args.agents_per_process < 1:
+        raise ValueError(f"--agents-per-process must be >= 1, got {args.agents_per_process}")
     if args.checkpoint_interval_steps < 0:
         raise ValueError(
             f"--checkpoint-interval-steps must be >= 0, got {args.checkpoint_interval_steps}"
@@ -720,6 +743,7 @@ def spec_from_args(args: Any) -> SweepSpec:
         grace_period=args.grace_period,
         max_retries=args.max_retries,
         checkpoint_interval_steps=args.checkpoint_interval_steps,
+        agents_per_process=args.agents_per_process,
         poll_s=min(1.0, args.heartbeat_interval),
         settings=patterns,
         preset=args.preset,
@@ -756,6 +780,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(
             f"sweep {spec.study_name}: {len(exp.settings)} settings x {len(exp.seeds)} seeds = "
             f"{len(exp.grid())} runs of {exp.n_timesteps} steps, {args.n_jobs} worker process(es)"
+            + (
+                f" of up to {spec.agents_per_process} agents each"
+                if spec.agents_per_process > 1
+                else ""
+            )
         )
         print(f"storage: {mask_password(spec.storage)}; runs under {spec.log_dir}")
         print(f"watch it with: {dashboard_command(spec.storage)}", flush=True)

@@ -1,0 +1,543 @@
+"""Sweeps whose grid points train together as populations: ``--agents-per-process K``.
+
+A worker takes up to K of the grid's ``(setting, seed)`` points that can share one
+:class:`~sb3_continuing.ContinuingSACPopulation` and trains them as one: the same task (and
+``env_kwargs``, ``env_wrapper``), the same budget, the same network shape and every other
+shared keyword equal, different seeds; the settings may differ in the per-agent keywords
+(:data:`sb3_continuing.population.PER_AGENT_KEYWORDS`: λ, α̃, α_R̄, the learning rates, the
+target entropy). Settings that differ in anything else go to separate populations, and a point
+that a population cannot train (a callback such as RND or network resets, a learning-rate
+schedule, ``algo: sac``, layer norm...) runs alone, as without the flag.
+
+Each point is still one Optuna trial with its own value (the agent's online average reward),
+its own user attributes (``run_dir``, ``hostname``, ``num_timesteps``) and heartbeat, and its
+own run folder ``{log_dir}/{setting}/seed_{seed}`` with the files of a single run
+(``config.yml``, ``hyperparameters.json``, ``progress.csv``, TensorBoard, ``model.zip`` and
+``checkpoints/``), so the study, ``optuna-dashboard`` and the plots look as they do without
+the flag. Several workers and machines share one study as before.
+
+Checkpoints: every ``--checkpoint-interval-steps`` steps, at the end and on SIGINT / SIGTERM,
+every agent of the population writes a checkpoint of its own run into its folder
+(:mod:`sb3_continuing.checkpoint`'s format: manifest, damaged ones skipped for the previous),
+as a single run would. A point whose trial was interrupted, or whose worker died, resumes from
+its newest checkpoint on the next run of the same command, as a single run: each agent goes
+on where it stopped, not from the start. (The resumed run draws its random numbers from the
+agent's own generators, so it is not bitwise the run the population would have made.)
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import socket
+import sys
+import time
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import optuna
+from optuna.trial import TrialState
+
+from sb3_continuing.config import Experiment, RunConfig, policy_for_space, to_data
+from sb3_continuing.population import (
+    PER_AGENT_KEYWORDS,
+    ContinuingSACPopulation,
+    _defaults,
+    check_population_keywords,
+)
+from sb3_continuing.trials import (
+    TrialInterrupted,
+    TrialLease,
+    TrialLost,
+    _Heartbeat,
+    _storage_errors,
+    attempt_of,
+    queue_retry,
+    resume_folder,
+)
+
+#: checkpoints kept per run folder (as :class:`~sb3_continuing.checkpoint.CheckpointCallback`).
+KEEP_CHECKPOINTS = 2
+
+
+# ------------------------------------------------------------------------------ grouping
+def population_key(config: RunConfig) -> str | None:
+    """What the points of one population must share, as text; None for a config that a
+    population cannot train (it then runs alone).
+
+    :param config: a point's resolved config.
+    """
+    if config.algo != "continuing_sac" or config.callback:
+        return None
+    try:
+        kwargs = config.model_kwargs()
+        shared = {k: v for k, v in kwargs.items() if k not in PER_AGENT_KEYWORDS}
+        per_agent: dict[str, Sequence[Any]] = {
+            k: [v] for k, v in kwargs.items() if k in PER_AGENT_KEYWORDS
+        }
+        check_population_keywords(shared, per_agent)
+    except ValueError:
+        return None
+    hyper = to_data(config.hyperparams)
+    return json.dumps(
+        {
+            "env": config.env,
+            "env_kwargs": to_data(config.env_kwargs),
+            "env_wrapper": to_data(config.env_wrapper),
+            "n_timesteps": config.n_timesteps,
+            "policy": config.policy,
+            "shared": {k: v for k, v in hyper.items() if k not in PER_AGENT_KEYWORDS},
+        },
+        sort_keys=True,
+        default=str,
+    )
+
+
+@dataclass
+class Point:
+    """A grid point this worker holds: its trial (``RUNNING``, beating) and what it runs."""
+
+    trial: optuna.Trial
+    setting: str
+    seed: int
+    config: RunConfig
+    folder: Path
+    key: str | None
+    heartbeat: _Heartbeat
+
+    def stop_beating(self) -> None:
+        self.heartbeat.__exit__(None, None, None)
+
+
+def take_population(pool: list[Point], k: int) -> list[Point]:
+    """The first point of ``pool`` and up to ``k - 1`` more that can share its population
+    (same :func:`population_key`, each seed once), in pool order.
+
+    :param pool: points held, oldest first (not empty).
+    :param k: the most agents per population.
+    """
+    first = pool[0]
+    group, seeds = [first], {first.seed}
+    if first.key is None:
+        return group
+    for point in pool[1:]:
+        if len(group) >= k:
+            break
+        if point.key == first.key and point.seed not in seeds:
+            group.append(point)
+            seeds.add(point.seed)
+    return group
+
+
+# ------------------------------------------------------------------------------ trials
+def _ask(spec: Any, exp: Experiment, study: optuna.Study) -> Point | None:
+    """Ask the study for the next point; None when it is one that another trial holds (that
+    trial is told pruned with ``skipped``, as :func:`sb3_continuing.sweep.run_point` does)."""
+    from sb3_continuing.sweep import point_of, run_dir_of
+
+    with warnings.catch_warnings():  # "Heartbeat ... supposed to be used with Study.optimize"
+        warnings.simplefilter("ignore", UserWarning)
+        trial = study.ask()
+    trial.set_user_attr("hostname", socket.gethostname())
+    heartbeat = _Heartbeat(study._storage, trial._trial_id, spec.heartbeat_interval).__enter__()
+    setting = str(trial.suggest_categorical("setting", [s.name for s in exp.settings]))
+    seed = int(trial.suggest_categorical("seed", list(exp.seeds)))
+    for other in study.get_trials(deepcopy=False):
+        if other.number == trial.number or point_of(other) != (setting, seed):
+            continue
+        if other.state == TrialState.COMPLETE or (
+            other.state == TrialState.RUNNING and other.number < trial.number
+        ):
+            trial.set_user_attr("skipped", f"grid point taken by trial {other.number}")
+            study.tell(trial, state=TrialState.PRUNED)
+            heartbeat.__exit__(None, None, None)
+            return None
+    folder = run_dir_of(spec.log_dir, setting, seed)
+    config = exp.run_config(setting, seed)
+    wanted = bool(trial.user_attrs.get("resume"))
+    resumable = resume_folder(folder, config, wanted, lock_timeout=2.0 * (spec.grace_period or 60))
+    # a point with a checkpoint to resume runs alone (sweep.run_point resumes it)
+    key = None if resumable is not None else population_key(config)
+    return Point(trial, setting, seed, config, folder, key, heartbeat)
+
+
+def settle(
+    study: optuna.Study,
+    point: Point,
+    max_retries: int,
+    *,
+    value: float | None = None,
+    error: BaseException | None = None,
+) -> str:
+    """Tell a point's trial how its run ended and queue what the same command finishes later,
+    as :func:`sb3_continuing.trials.run_trial` does for one trial; the outcome's name.
+
+    :param study: the study.
+    :param point: the point.
+    :param max_retries: retries of a failed point.
+    :param value: the run's online average reward (when it completed).
+    :param error: what stopped it (``TrialInterrupted``, ``TrialLost``, any error).
+    """
+    from sb3_continuing.cli import one_line
+
+    point.stop_beating()
+    trial = point.trial
+    state, message = TrialState.FAIL, ""
+    if error is None:
+        assert value is not None
+        state = TrialState.COMPLETE
+        if not math.isfinite(value):
+            state, message = TrialState.FAIL, f"non-finite objective {value}"
+            trial.set_user_attr("error", message)
+    elif isinstance(error, TrialLost):
+        return "lost"  # another worker holds it now: nothing more from this one
+    elif isinstance(error, optuna.TrialPruned):
+        state = TrialState.PRUNED
+    elif isinstance(error, (TrialInterrupted, KeyboardInterrupt)):
+        trial.set_user_attr("interrupted", str(error) or "KeyboardInterrupt")
+        message = "interrupted"
+    else:
+        message = f"{type(error).__name__}: {one_line(error)}"
+        trial.set_user_attr("error", message)
+    try:
+        study.tell(trial, value if state == TrialState.COMPLETE else None, state=state)
+    except optuna.exceptions.UpdateFinishedTrialError:
+        return "lost"
+    frozen = study._storage.get_trial(trial._trial_id)
+    if state == TrialState.COMPLETE:
+        return "complete"
+    if state == TrialState.PRUNED:
+        return "pruned"
+    if message == "interrupted":
+        queue_retry(study, frozen, resume=True, attempt=attempt_of(frozen), reason="interrupted")
+        return "interrupted"
+    if attempt_of(frozen) < max_retries:
+        queue_retry(study, frozen, resume=False, attempt=attempt_of(frozen) + 1, reason=message)
+    return "failed"
+
+
+class _Leases:
+    """Every ``interval`` seconds, confirm that the storage still has each point's trial
+    ``RUNNING`` (:class:`~sb3_continuing.trials.TrialLease` for many trials): while it does
+    not answer the run pauses with the checkpoint folders unlocked; a trial that another
+    worker took over stops the population (:class:`TrialLost`) before anything is written."""
+
+    def __init__(self, storage: Any, points: list[Point], interval: float | None) -> None:
+        self.storage, self.points, self.interval = storage, points, interval
+        self._last_ok = time.monotonic()
+
+    def _states(self) -> list[TrialState]:
+        states = []
+        for p in self.points:
+            self.storage.record_heartbeat(p.trial._trial_id)
+            states.append(self.storage.get_trial(p.trial._trial_id).state)
+        return states
+
+    def check(self, force: bool = False) -> None:
+        if self.interval is None:
+            return
+        if not force and time.monotonic() - self._last_ok < self.interval:
+            return
+        from sb3_continuing.checkpoint import _lock_directory, _unlock_directory
+
+        try:
+            states = self._states()
+        except _storage_errors() as exc:
+            folders = [p.folder / "checkpoints" for p in self.points]
+            for folder in folders:
+                _unlock_directory(folder)
+            first = next((ln for ln in str(exc).splitlines() if ln.strip()), type(exc).__name__)
+            _say(f"population of {len(self.points)}: storage unreachable ({first.strip()}); paused")
+            while True:
+                time.sleep(self.interval)
+                try:
+                    states = self._states()
+                    break
+                except _storage_errors():
+                    continue
+            if all(s == TrialState.RUNNING for s in states):
+                for folder in folders:
+                    _lock_directory(folder)
+                _say(f"population of {len(self.points)}: storage answers again; run goes on")
+        for p, state in zip(self.points, states, strict=True):
+            if state != TrialState.RUNNING:
+                raise TrialLost(
+                    f"trial {p.trial.number} is {state.name} in the storage: another worker "
+                    "took it over; stopped its population without writing"
+                )
+        self._last_ok = time.monotonic()
+
+
+# ------------------------------------------------------------------------------ one population
+class _SweptPopulation(ContinuingSACPopulation):
+    """A population that calls ``hook`` at every step boundary (after the last step's update,
+    before the next step): where its checkpoints are written and its leases checked."""
+
+    hook: Callable[[], None] | None = None
+
+    def _collect_step(self, total_timesteps: int) -> None:
+        if self.hook is not None:
+            self.hook()
+        super()._collect_step(total_timesteps)
+
+
+def _population_kwargs(
+    configs: list[RunConfig],
+) -> tuple[dict[str, Any], dict[str, Sequence[Any]]]:
+    """The shared keywords and the per-agent values (only those that differ) of the configs."""
+    defaults = _defaults()
+    kwargs = [c.model_kwargs() for c in configs]
+    per_agent: dict[str, Sequence[Any]] = {}
+    for name in PER_AGENT_KEYWORDS:
+        values = [kw.get(name, defaults.get(name)) for kw in kwargs]
+        if any(v != values[0] for v in values):
+            per_agent[name] = values
+    shared = {k: v for k, v in kwargs[0].items() if k not in per_agent}
+    return shared, per_agent
+
+
+class _Signals:
+    """SIGINT / SIGTERM noted (not raised) while a population trains; the next step boundary
+    writes every agent's checkpoint and stops (a second signal acts as usual)."""
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+        self._previous: dict[int, Any] = {}
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.received is not None:
+            self.restore()
+            signal.raise_signal(signum)
+            return
+        self.received = signum
+        _say(
+            f"{signal.Signals(signum).name} received: finishing the step, writing every "
+            "agent's checkpoint (again to stop at once)"
+        )
+
+    def __enter__(self) -> _Signals:
+        try:
+            for signum in (signal.SIGTERM, signal.SIGINT):
+                self._previous[signum] = signal.signal(signum, self._handle)
+        except ValueError:  # not the main thread
+            self.restore()
+        return self
+
+    def restore(self) -> None:
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
+        self._previous = {}
+
+    def __exit__(self, *exc: object) -> None:
+        self.restore()
+
+
+def train_population(
+    points: list[Point], storage: Any, heartbeat_interval: float | None, interval_steps: int
+) -> list[float]:
+    """Train the points as one population into their run folders; each agent's online average
+    reward.
+
+    :param points: points that can share a population (see :func:`take_population`).
+    :param storage: the study's storage (the leases).
+    :param heartbeat_interval: seconds between lease checks (None: none).
+    :param interval_steps: steps between checkpoints (0: only at the end and on a signal).
+    :raises TrialInterrupted: when SIGINT / SIGTERM stopped it after every agent's checkpoint.
+    :raises TrialLost: when another worker took one of the trials over.
+    """
+    from stable_baselines3.common.logger import configure
+
+    from sb3_continuing.checkpoint import _lock_directory, _unlock_directory, write_checkpoint
+    from sb3_continuing.train import LOG_FORMATS_QUIET, _make_env, write_run_files
+
+    configs = [p.config for p in points]
+    first = configs[0]
+    shared, per_agent = _population_kwargs(configs)
+    policy = policy_for_space(first.policy, _make_env(first).observation_space)
+    for config in configs:
+        config.policy = policy
+    population = _SweptPopulation(
+        policy,
+        lambda: _make_env(first),
+        seeds=[int(c.seed) for c in configs],  # type: ignore[arg-type]
+        per_agent=per_agent,
+        **shared,
+    )
+    leases = _Leases(storage, points, heartbeat_interval)
+    locked: list[Path] = []
+    saved = [-1]
+
+    def save_all() -> None:
+        step = population.num_timesteps
+        if step == saved[0]:
+            return
+        for k, point in enumerate(points):
+            agent = population.agent(k)
+            write_checkpoint(
+                agent,
+                point.folder / "checkpoints",
+                keep=KEEP_CHECKPOINTS,
+                extra={"interval_steps": interval_steps or None, "keep": KEEP_CHECKPOINTS},
+            )
+        saved[0] = step
+
+    with _Signals() as signals:
+
+        def hook() -> None:
+            leases.check()
+            step = population.num_timesteps
+            if signals.received is not None:
+                save_all()
+                raise TrialInterrupted(
+                    f"{signal.Signals(signals.received).name} at step {saved[0]}"
+                )
+            if interval_steps and step // interval_steps > max(saved[0], 0) // interval_steps:
+                save_all()
+
+        try:
+            for point, agent in zip(points, population.agents, strict=True):
+                if point.folder.exists():
+                    import shutil
+
+                    shutil.rmtree(point.folder)
+                point.folder.mkdir(parents=True)
+                agent.set_logger(configure(str(point.folder), list(LOG_FORMATS_QUIET)))
+                write_run_files(point.config, point.folder, agent)
+                (point.folder / "checkpoints").mkdir()
+                _lock_directory(point.folder / "checkpoints")
+                locked.append(point.folder / "checkpoints")
+            saved[0] = 0
+            population.hook = hook
+            population.learn(first.n_timesteps)
+            population.hook = None
+            leases.check(force=True)  # before the final checkpoints and model.zip
+            save_all()
+            for k, point in enumerate(points):
+                population.agent(k).save(str(point.folder / "model.zip"))
+                point.trial.set_user_attr("num_timesteps", population.num_timesteps)
+        finally:
+            for folder in locked:
+                _unlock_directory(folder)
+            for agent in population.agents:
+                agent.logger.close()
+                env = agent.get_env()
+                if env is not None:
+                    env.close()
+    return population.online_average_rewards()
+
+
+def _run_alone(spec: Any, exp: Experiment, study: optuna.Study, point: Point) -> str:
+    """Run one point as :func:`sb3_continuing.sweep.run_point` does (resuming its checkpoint
+    when its trial asks to), under its lease."""
+    from sb3_continuing.sweep import run_point
+
+    lease = []
+    if spec.heartbeat_interval is not None:
+        lease.append(
+            TrialLease(
+                study._storage, point.trial._trial_id, point.trial.number, spec.heartbeat_interval
+            )
+        )
+    try:
+        value = run_point(spec, exp, point.trial, lease)
+    except Exception as exc:  # every way it ends is told to the study
+        return settle(study, point, spec.max_retries, error=exc)
+    except KeyboardInterrupt as exc:
+        return settle(study, point, spec.max_retries, error=exc)
+    return settle(study, point, spec.max_retries, value=value)
+
+
+def run_group(spec: Any, exp: Experiment, study: optuna.Study, group: list[Point]) -> list[str]:
+    """Run a group of points (one population, or one point alone); each point's outcome."""
+    from sb3_continuing.sweep import run_dir_of
+
+    if len(group) == 1:
+        return [_run_alone(spec, exp, study, group[0])]
+    for point in group:
+        point.trial.set_user_attr(
+            "run_dir", str(run_dir_of(spec.log_dir, point.setting, point.seed))
+        )
+    try:
+        values = train_population(
+            group, study._storage, spec.heartbeat_interval, spec.checkpoint_interval_steps
+        )
+    except (Exception, KeyboardInterrupt) as exc:
+        return [settle(study, p, spec.max_retries, error=exc) for p in group]
+    return [settle(study, p, spec.max_retries, value=v) for p, v in zip(group, values, strict=True)]
+
+
+# ------------------------------------------------------------------------------ the worker
+def work_population(spec: Any, progress: Any = None) -> Any:
+    """One worker of a sweep with ``--agents-per-process K`` (:func:`sb3_continuing.sweep.work`
+    with populations): run points, up to K at a time, until every grid point is complete.
+
+    :param spec: the sweep (:class:`sb3_continuing.sweep.SweepSpec`).
+    :param progress: print a line per finished trial.
+    :return: the final :class:`~sb3_continuing.sweep.GridStatus` as this worker saw it.
+    """
+    from sb3_continuing.sweep import grid_status, load_sweep_experiment, open_study
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+    exp = load_sweep_experiment(spec)
+    study = open_study(spec, exp)
+    n_points = len(exp.grid())
+    k = spec.agents_per_process
+    pool: list[Point] = []
+
+    def poll() -> None:
+        if progress is not None:
+            progress.poll(study.get_trials(deepcopy=False))
+
+    try:
+        while True:
+            optuna.storages.fail_stale_trials(study)
+            status = grid_status(study, n_points)
+            poll()
+            if status.done and not pool:
+                return status
+            # hold up to 2K points, enough to fill one population of K
+            while (
+                (status.waiting or status.unstarted)
+                and len(pool) < 2 * k
+                and (not pool or len(take_population(pool, k)) < k)
+            ):
+                point = _ask(spec, exp, study)
+                if point is not None:
+                    pool.append(point)
+                status = grid_status(study, n_points)
+            if pool:
+                group = take_population(pool, k)
+                for point in group:
+                    pool.remove(point)
+                outcomes = run_group(spec, exp, study, group)
+                if "lost" in outcomes:
+                    print(
+                        f"population of {len(group)} stopped: another worker took a trial over",
+                        file=sys.stderr,
+                        flush=True,
+                    )
+                if "interrupted" in outcomes:
+                    for point in pool:  # held, not started: resumed (started) next time
+                        settle(study, point, spec.max_retries, error=TrialInterrupted("held"))
+                    pool = []
+                    poll()
+                    return grid_status(study, n_points)
+            elif status.running:
+                time.sleep(spec.poll_s)
+            else:
+                return status
+    finally:
+        for point in pool:  # a raise (Ctrl-C between runs): what is held is queued again
+            settle(study, point, spec.max_retries, error=TrialInterrupted("held"))
+
+
+def _say(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+__all__ = ["population_key", "take_population", "train_population", "work_population"]

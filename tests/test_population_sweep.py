@@ -1,0 +1,241 @@
+"""Sweeps with --agents-per-process: the same study and run folders as without, resumable."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+import optuna
+import pandas as pd
+import pytest
+import yaml
+
+from sb3_continuing.checkpoint import checkpoint_step, latest_checkpoint, list_checkpoints
+from sb3_continuing.population_sweep import Point, population_key, take_population
+from sb3_continuing.sweep import SweepSpec, load_sweep_experiment, run_sweep, work
+
+ROOT = Path(__file__).resolve().parent.parent
+TINY = {
+    "learning_starts": 50,
+    "batch_size": 32,
+    "buffer_size": 2000,
+    "log_interval_steps": 100,
+    "policy_kwargs": {"net_arch": [32]},
+}
+SETTINGS = [
+    {"name": "plain", "env": "ContinuingReacher-noreset"},
+    {
+        "name": "penalty",
+        "env": "ContinuingReacher-noreset",
+        "hyperparams": {"reward_action_penalty": 0.001},
+    },
+    {"name": "resets", "env": "ContinuingReacher-reset"},
+    {"name": "rnd", "env": "ContinuingReacher-noreset", "switches": {"c_int": 0.1}},
+]
+
+
+def _experiment(path: Path, settings: list[dict], seeds: int, steps: int, **hyper: Any) -> Path:
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "figure": "fig:test",
+                "conf": "continuing_sac.yml",
+                "preset": "paper",
+                "seeds": seeds,
+                "n_timesteps": steps,
+                "budget": {"paper": {"hyperparams": {**TINY, **hyper}}},
+                "settings": settings,
+            }
+        )
+    )
+    return path
+
+
+def _spec(exp: Path, folder: Path, k: int, **kw: Any) -> SweepSpec:
+    return SweepSpec(
+        experiment=str(exp),
+        budget="paper",
+        storage=f"sqlite:///{folder / 's.db'}",
+        study_name=f"pop-{uuid.uuid4().hex[:8]}",
+        log_dir=str(folder / "runs"),
+        heartbeat_interval=2,
+        grace_period=10,
+        checkpoint_interval_steps=100,
+        agents_per_process=k,
+        **kw,
+    )
+
+
+def _files(run_dir: Path) -> list[str]:
+    names = []
+    for p in sorted(run_dir.rglob("*")):
+        if p.is_file() and p.name != ".lock":
+            rel = p.relative_to(run_dir).as_posix()
+            names.append("events.out.tfevents" if "tfevents" in rel else rel)
+    return sorted(names)
+
+
+def test_population_key_groups_what_a_population_can_share(tmp_path: Path) -> None:
+    exp = load_sweep_experiment(
+        _spec(_experiment(tmp_path / "e.yml", SETTINGS, seeds=2, steps=200), tmp_path, 8)
+    )
+    keys = {s.name: population_key(exp.run_config(s.name, 0)) for s in exp.settings}
+    assert keys["plain"] is not None
+    assert keys["penalty"] == keys["plain"]  # λ is a per-agent keyword
+    assert population_key(exp.run_config("plain", 1)) == keys["plain"]  # the seed too
+    assert keys["resets"] not in (None, keys["plain"])  # another task
+    assert keys["rnd"] is None  # RND: the population cannot train it, it runs alone
+
+    def point(setting: str, seed: int) -> Point:
+        return Point(None, setting, seed, None, Path(), keys[setting], None)  # type: ignore[arg-type]
+
+    pool = [point("plain", 0), point("resets", 0), point("penalty", 1), point("plain", 1)]
+    pool += [point("penalty", 2), point("rnd", 0)]
+    group = take_population(pool, 8)
+    assert [(p.setting, p.seed) for p in group] == [("plain", 0), ("penalty", 1), ("penalty", 2)]
+    assert [(p.setting, p.seed) for p in take_population(pool, 2)] == [("plain", 0), ("penalty", 1)]
+    assert [p.setting for p in take_population(pool[-1:], 8)] == ["rnd"]
+
+
+def test_population_sweep_writes_the_study_and_run_folders_of_a_sweep(tmp_path: Path) -> None:
+    exp = _experiment(tmp_path / "e.yml", SETTINGS, seeds=2, steps=200)
+    studies = {}
+    for k in (1, 8):
+        spec = _spec(exp, tmp_path / f"k{k}", k)
+        status = run_sweep(spec)
+        assert status.done
+        studies[k] = (spec, optuna.load_study(study_name=spec.study_name, storage=spec.storage))
+    single, (pop_spec, pop) = studies[1][1], studies[8]
+    assert pop.user_attrs == single.user_attrs
+    assert pop.metric_names == single.metric_names == ["avg_reward"]
+
+    def by_point(study: optuna.Study) -> dict[tuple[str, int], optuna.trial.FrozenTrial]:
+        return {(t.params["setting"], t.params["seed"]): t for t in study.trials}
+
+    assert len(pop.trials) == len(single.trials) == 8
+    one, many = by_point(single), by_point(pop)
+    assert sorted(many) == sorted(one)
+    for key, t in many.items():
+        s = one[key]
+        assert t.state == s.state == optuna.trial.TrialState.COMPLETE
+        assert (
+            sorted(t.user_attrs)
+            == sorted(s.user_attrs)
+            == [
+                "hostname",
+                "num_timesteps",
+                "run_dir",
+            ]
+        )
+        assert t.user_attrs["num_timesteps"] == 200
+        run_dir = Path(t.user_attrs["run_dir"])
+        assert run_dir == Path(pop_spec.log_dir) / key[0] / f"seed_{key[1]}"
+        single_dir = Path(s.user_attrs["run_dir"])
+        assert _files(run_dir) == _files(single_dir)
+        assert "checkpoints/step_000000000200/manifest.json" in _files(run_dir)
+        progress, single_progress = (pd.read_csv(d / "progress.csv") for d in (run_dir, single_dir))
+        assert list(progress.columns) == list(single_progress.columns)
+        assert progress["time/total_timesteps"].tolist() == [100, 200]
+        assert t.value == pytest.approx(progress["continuing/avg_reward"].mean())
+        config = yaml.safe_load((run_dir / "config.yml").read_text())
+        assert config == yaml.safe_load((single_dir / "config.yml").read_text())
+    # a point that a population cannot train (RND) runs alone: the single run, bit for bit
+    for seed in (0, 1):
+        assert many[("rnd", seed)].value == one[("rnd", seed)].value
+    # the population's agents of one seed start from the same warm-up whatever their setting
+    # (λ only changes the learning reward); not bitwise the single runs' numbers
+    first = {
+        key: pd.read_csv(Path(t.user_attrs["run_dir"]) / "progress.csv").iloc[0]
+        for key, t in many.items()
+    }
+    for seed in (0, 1):
+        assert (
+            first[("plain", seed)]["continuing/avg_original_reward"]
+            == first[("penalty", seed)]["continuing/avg_original_reward"]
+        )
+
+
+def test_a_stopped_population_sweep_resumes_every_agent(tmp_path: Path) -> None:
+    exp = _experiment(tmp_path / "e.yml", SETTINGS[:1], seeds=2, steps=1500, learning_starts=100)
+    name = f"stop-{uuid.uuid4().hex[:8]}"
+    log_dir = tmp_path / "runs"
+    storage = f"sqlite:///{tmp_path / 's.db'}"
+    cmd = [
+        sys.executable,
+        "-m",
+        "sb3_continuing.sweep",
+        "-conf",
+        str(exp),
+        "--storage",
+        storage,
+        "--study-name",
+        name,
+        "--log-dir",
+        str(log_dir),
+        "--heartbeat-interval",
+        "1",
+        "--grace-period",
+        "5",
+        "--checkpoint-interval-steps",
+        "100",
+        "--agents-per-process",
+        "4",
+    ]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    first = subprocess.Popen(
+        cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
+    folders = [log_dir / "plain" / "seed_0", log_dir / "plain" / "seed_1"]
+    deadline = time.monotonic() + 180
+
+    def newest(folder: Path) -> int:
+        steps = [checkpoint_step(p) or 0 for p in list_checkpoints(folder / "checkpoints")]
+        return max(steps, default=0)
+
+    # mid-run: both agents past their second checkpoint (one population: they go in step)
+    while not all((f / "checkpoints").is_dir() and newest(f) >= 200 for f in folders):
+        assert first.poll() is None, first.stdout.read() if first.stdout else ""
+        assert time.monotonic() < deadline, "the sweep never reached step 200"
+        time.sleep(0.2)
+    first.send_signal(signal.SIGTERM)
+    out = first.communicate(timeout=120)[0]
+    assert first.returncode == 130, out
+    assert "interrupted: 2 run(s) checkpointed" in out
+    stopped_at = {f: checkpoint_step(latest_checkpoint(f / "checkpoints")) for f in folders}
+    assert len(set(stopped_at.values())) == 1, stopped_at  # the population's agents go in step
+    assert all(200 <= s < 1500 for s in stopped_at.values()), stopped_at  # type: ignore[operator]
+    before = {f: pd.read_csv(f / "progress.csv") for f in folders}
+    spec = SweepSpec(
+        experiment=str(exp),
+        budget="paper",
+        storage=storage,
+        study_name=name,
+        log_dir=str(log_dir),
+        heartbeat_interval=1,
+        grace_period=5,
+        checkpoint_interval_steps=100,
+        agents_per_process=4,
+        poll_s=0.5,
+    )
+    status = work(spec)  # the same sweep again
+    assert status.done
+    study = optuna.load_study(study_name=name, storage=storage)
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert len(done) == 2
+    for t in done:
+        assert t.user_attrs["resume"] is True
+        assert t.user_attrs["retry_reason"] == "interrupted"
+        folder = Path(t.user_attrs["run_dir"])
+        progress = pd.read_csv(folder / "progress.csv")
+        assert progress["time/total_timesteps"].tolist() == list(range(100, 1600, 100))
+        # resumed, not restarted: the rows written before the stop are still there, unchanged
+        kept = before[folder][before[folder]["time/total_timesteps"] <= stopped_at[folder]]
+        pd.testing.assert_frame_equal(progress.iloc[: len(kept)], kept)
+        assert checkpoint_step(latest_checkpoint(folder / "checkpoints")) == 1500
+        assert (folder / "model.zip").exists()
