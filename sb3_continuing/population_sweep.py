@@ -273,6 +273,10 @@ class _Leases:
 
 
 # ------------------------------------------------------------------------------ one population
+class NotStackable(ValueError):
+    """The points' agents cannot be trained as one population (they then run alone)."""
+
+
 class _SweptPopulation(ContinuingSACPopulation):
     """A population that calls ``hook`` at every step boundary (after the last step's update,
     before the next step): where its checkpoints are written and its leases checked."""
@@ -348,6 +352,8 @@ def train_population(
     :param interval_steps: steps between checkpoints (0: only at the end and on a signal).
     :raises TrialInterrupted: when SIGINT / SIGTERM stopped it after every agent's checkpoint.
     :raises TrialLost: when another worker took one of the trials over.
+    :raises NotStackable: when ``ContinuingSACPopulation`` refuses the agents (before anything
+        is written).
     """
     from stable_baselines3.common.logger import configure
 
@@ -360,13 +366,16 @@ def train_population(
     policy = policy_for_space(first.policy, _make_env(first).observation_space)
     for config in configs:
         config.policy = policy
-    population = _SweptPopulation(
-        policy,
-        lambda: _make_env(first),
-        seeds=[int(c.seed) for c in configs],  # type: ignore[arg-type]
-        per_agent=per_agent,
-        **shared,
-    )
+    try:
+        population = _SweptPopulation(
+            policy,
+            lambda: _make_env(first),
+            seeds=[int(c.seed) for c in configs],  # type: ignore[arg-type]
+            per_agent=per_agent,
+            **shared,
+        )
+    except ValueError as exc:  # e.g. layer norm: the networks cannot be stacked
+        raise NotStackable(str(exc)) from exc
     leases = _Leases(storage, points, heartbeat_interval)
     locked: list[Path] = []
     saved = [-1]
@@ -465,6 +474,14 @@ def run_group(spec: Any, exp: Experiment, study: optuna.Study, group: list[Point
         values = train_population(
             group, study._storage, spec.heartbeat_interval, spec.checkpoint_interval_steps
         )
+    except NotStackable:  # nothing was written: each runs alone, as without the flag
+        outcomes: list[str] = []
+        for p in group:
+            if "interrupted" in outcomes:  # a signal stopped the last one: stop here too
+                outcomes.append(settle(study, p, spec.max_retries, error=TrialInterrupted("held")))
+            else:
+                outcomes.append(_run_alone(spec, exp, study, p))
+        return outcomes
     except (Exception, KeyboardInterrupt) as exc:
         return [settle(study, p, spec.max_retries, error=exc) for p in group]
     return [settle(study, p, spec.max_retries, value=v) for p, v in zip(group, values, strict=True)]

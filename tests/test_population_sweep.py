@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -37,6 +38,7 @@ SETTINGS = [
     },
     {"name": "resets", "env": "ContinuingReacher-reset"},
     {"name": "rnd", "env": "ContinuingReacher-noreset", "switches": {"c_int": 0.1}},
+    {"name": "ln", "env": "ContinuingReacher-noreset", "switches": {"net_norm": "layer"}},
 ]
 
 
@@ -118,7 +120,7 @@ def test_population_sweep_writes_the_study_and_run_folders_of_a_sweep(tmp_path: 
     def by_point(study: optuna.Study) -> dict[tuple[str, int], optuna.trial.FrozenTrial]:
         return {(t.params["setting"], t.params["seed"]): t for t in study.trials}
 
-    assert len(pop.trials) == len(single.trials) == 8
+    assert len(pop.trials) == len(single.trials) == 10
     one, many = by_point(single), by_point(pop)
     assert sorted(many) == sorted(one)
     for key, t in many.items():
@@ -145,20 +147,24 @@ def test_population_sweep_writes_the_study_and_run_folders_of_a_sweep(tmp_path: 
         assert t.value == pytest.approx(progress["continuing/avg_reward"].mean())
         config = yaml.safe_load((run_dir / "config.yml").read_text())
         assert config == yaml.safe_load((single_dir / "config.yml").read_text())
-    # a point that a population cannot train (RND) runs alone: the single run, bit for bit
+    # points that a population cannot train (RND; layer norm, refused by the population
+    # itself) run alone: the single runs, bit for bit
     for seed in (0, 1):
         assert many[("rnd", seed)].value == one[("rnd", seed)].value
-    # the population's agents of one seed start from the same warm-up whatever their setting
-    # (λ only changes the learning reward); not bitwise the single runs' numbers
-    first = {
-        key: pd.read_csv(Path(t.user_attrs["run_dir"]) / "progress.csv").iloc[0]
-        for key, t in many.items()
-    }
-    for seed in (0, 1):
-        assert (
-            first[("plain", seed)]["continuing/avg_original_reward"]
-            == first[("penalty", seed)]["continuing/avg_original_reward"]
-        )
+        assert many[("ln", seed)].value == one[("ln", seed)].value
+
+    # one population per (task, seeds): its trials run at the same time, a sweep's one by one
+    def overlap(trials: dict, a: tuple[str, int], b: tuple[str, int]) -> bool:
+        return bool(trials[b].datetime_start < trials[a].datetime_complete)
+
+    for setting in ("plain", "penalty", "resets"):
+        assert overlap(many, (setting, 0), (setting, 1))
+        assert not overlap(one, (setting, 0), (setting, 1))
+    # each agent of a population trained with its own setting's λ
+    for key, t in many.items():
+        params = json.loads((Path(t.user_attrs["run_dir"]) / "hyperparameters.json").read_text())
+        assert params["reward_action_penalty"] == (0.001 if key[0] == "penalty" else 0.0)
+        assert params["seed"] == key[1]
 
 
 def test_a_stopped_population_sweep_resumes_every_agent(tmp_path: Path) -> None:
