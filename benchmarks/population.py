@@ -1,7 +1,7 @@
 """Agent-steps per second of a ContinuingSACPopulation against SB3's SAC, on one machine.
 
     python benchmarks/population.py [--env ContinuingReacher-noreset] [--agents 1 2 4 8 16]
-        [--steps 200] [--sb3-steps 600] [--threads 2]
+        [--steps 200] [--sb3-steps 600] [--threads 2] [--device cpu|cuda]
 
 All runs use the same settings (MlpPolicy 256×256, batch 256, one update per step, buffer
 1e5, ``learning_starts`` 100, then ``--warmup`` untimed steps). In the same run it measures
@@ -16,7 +16,9 @@ All runs use the same settings (MlpPolicy 256×256, batch 256, one update per st
   FLOPs of one agent's update, and ``floor_fraction``: agent-updates per second at K = 8
   divided by what that product speed allows for the update's FLOPs.
 
-The last line is ``aggregate_speedup=<agent-steps/s at K=8 ÷ baseline>``.
+The last line is ``aggregate_speedup=<agent-steps/s at K=8 ÷ baseline>``. With
+``--device cuda`` the population, SB3's SAC and the matrix product run on the GPU (named in
+the first line; the update timings wait for the GPU), e.g. ``--agents 1 8 16 32 64``.
 """
 
 from __future__ import annotations
@@ -64,18 +66,30 @@ def cpu_model() -> str:
     return "unknown"
 
 
-def matmul_gflops(threads: int, repeats: int = 300) -> float:
-    """GFLOP/s of a float32 256×256×256 product on ``threads`` threads (best of 3)."""
+def device_name(device: str) -> str:
+    """The CPU's model name, or the GPU's for ``cuda``."""
+    return th.cuda.get_device_name() if device == "cuda" else cpu_model()
+
+
+def _sync(device: str) -> None:
+    if device == "cuda":
+        th.cuda.synchronize()
+
+
+def matmul_gflops(threads: int, repeats: int = 300, device: str = "cpu") -> float:
+    """GFLOP/s of a float32 256×256×256 product on ``threads`` threads or the GPU (best of 3)."""
     before = th.get_num_threads()
     th.set_num_threads(threads)
-    a, b = th.randn(256, 256), th.randn(256, 256)
+    a, b = th.randn(256, 256, device=device), th.randn(256, 256, device=device)
     best = float("inf")
     for _ in range(3):
         for _ in range(20):
             a @ b
+        _sync(device)
         start = time.perf_counter()
         for _ in range(repeats):
             a @ b
+        _sync(device)
         best = min(best, (time.perf_counter() - start) / repeats)
     th.set_num_threads(before)
     return 2 * 256**3 / best / 1e9
@@ -111,7 +125,7 @@ def sb3_processes(args: argparse.Namespace, n: int, threads: int) -> float:
     env = {**os.environ, "OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads)}
     command = [sys.executable, os.path.abspath(__file__), "--env", args.env]
     command += ["--sb3-steps", str(args.sb3_steps), "--warmup", str(args.warmup)]
-    command += ["--learning-starts", str(args.learning_starts)]
+    command += ["--learning-starts", str(args.learning_starts), "--device", args.device]
     workers = [
         subprocess.Popen(
             [*command, "--sb3-worker", str(threads), "--seed", str(seed)],
@@ -141,9 +155,11 @@ def bench_population(args: argparse.Namespace, k: int) -> dict[str, float]:
     population.learn(args.steps, reset_num_timesteps=False)
     steps_s = args.steps / (time.perf_counter() - start)
     updates = max(args.steps // 2, 1)
+    _sync(args.device)
     start = time.perf_counter()
     for _ in range(updates):
         population._train_step()
+    _sync(args.device)
     update_s = updates / (time.perf_counter() - start)
     return dict(agent_steps=k * steps_s, agent_updates=k * update_s, ms=1000 / update_s)
 
@@ -158,10 +174,16 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--learning-starts", type=positive_int, default=100)
     parser.add_argument("--threads", type=positive_int, default=2)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--device", default="cpu", choices=["cpu", "cuda"], help="where the networks train"
+    )
     parser.add_argument("--sb3-worker", type=positive_int, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     check_tasks(parser, [args.env])
+    if args.device == "cuda" and not th.cuda.is_available():
+        parser.error("--device cuda: no CUDA device here (torch.cuda.is_available() is False)")
     SETTINGS["learning_starts"] = args.learning_starts
+    SETTINGS["device"] = args.device
     return args
 
 
@@ -171,15 +193,16 @@ def main(argv: list[str] | None = None) -> float:
         rate = sb3_worker(args.env, args.sb3_steps, args.warmup, args.sb3_worker, args.seed)
         print(json.dumps({"steps_per_s": rate}))
         return rate
-    gflops = matmul_gflops(args.threads)
+    gflops = matmul_gflops(args.threads, device=args.device)
     env = make_env(args.env)
     obs_dim = int(np.prod(env.observation_space.shape))  # type: ignore[arg-type]
     action_dim = int(np.prod(env.action_space.shape))  # type: ignore[arg-type]
     flops = update_flops(obs_dim, action_dim, [256, 256], SETTINGS["batch_size"])
     floor = gflops * 1e9 / flops
     print(
-        f"torch {th.__version__} | {cpu_model()} | cores {os.cpu_count()} | threads "
-        f"{args.threads} | 256x256x256 float32 product {gflops:.1f} GFLOP/s | {args.env} | "
+        f"torch {th.__version__} | {args.device}: {device_name(args.device)} | cores "
+        f"{os.cpu_count()} | threads {args.threads} | 256x256x256 float32 product "
+        f"{gflops:.1f} GFLOP/s | {args.env} | "
         f"update {flops / 1e9:.3f} GFLOP, floor {floor:.0f} agent-updates/s",
         flush=True,
     )

@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 
 import pytest
+import torch as th
 from benchmark_scripts import load_benchmark as _load
 
 
@@ -45,6 +46,17 @@ def test_population_prints_a_row_per_k_and_aggregate_speedup_last(capsys) -> Non
     baseline = float(re.match(r"baseline=(\S+)", lines[-4]).group(1))  # type: ignore[union-attr]
     k2 = next(line for line in lines if line.startswith("| population K=2"))
     assert float(k2.split("|")[2]) / baseline == pytest.approx(result, rel=1e-3)
+
+
+@pytest.mark.skipif(th.cuda.is_available(), reason="this machine has a CUDA device")
+def test_population_refuses_cuda_without_a_gpu_in_one_line(capsys) -> None:
+    with pytest.raises(SystemExit) as exc:
+        _load("population").parse_args(["--device", "cuda"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.endswith(
+        "error: --device cuda: no CUDA device here (torch.cuda.is_available() is False)"
+    )
 
 
 def test_speed_refuses_a_bad_budget() -> None:
