@@ -115,22 +115,15 @@ class Point:
 
 def take_population(pool: list[Point], k: int) -> list[Point]:
     """The first point of ``pool`` and up to ``k - 1`` more that can share its population
-    (same :func:`population_key`, each seed once), in pool order.
+    (the same :func:`population_key`), in pool order.
 
     :param pool: points held, oldest first (not empty).
     :param k: the most agents per population.
     """
     first = pool[0]
-    group, seeds = [first], {first.seed}
     if first.key is None:
-        return group
-    for point in pool[1:]:
-        if len(group) >= k:
-            break
-        if point.key == first.key and point.seed not in seeds:
-            group.append(point)
-            seeds.add(point.seed)
-    return group
+        return [first]
+    return [first, *[p for p in pool[1:] if p.key == first.key][: k - 1]]
 
 
 # ------------------------------------------------------------------------------ trials

@@ -100,8 +100,14 @@ def test_population_key_groups_what_a_population_can_share(tmp_path: Path) -> No
     pool = [point("plain", 0), point("resets", 0), point("penalty", 1), point("plain", 1)]
     pool += [point("penalty", 2), point("rnd", 0)]
     group = take_population(pool, 8)
-    assert [(p.setting, p.seed) for p in group] == [("plain", 0), ("penalty", 1), ("penalty", 2)]
+    assert [(p.setting, p.seed) for p in group] == [
+        ("plain", 0),
+        ("penalty", 1),
+        ("plain", 1),
+        ("penalty", 2),
+    ]
     assert [(p.setting, p.seed) for p in take_population(pool, 2)] == [("plain", 0), ("penalty", 1)]
+    assert [p.setting for p in take_population(pool[1:], 8)] == ["resets"]
     assert [p.setting for p in take_population(pool[-1:], 8)] == ["rnd"]
 
 
@@ -153,13 +159,19 @@ def test_population_sweep_writes_the_study_and_run_folders_of_a_sweep(tmp_path: 
         assert many[("rnd", seed)].value == one[("rnd", seed)].value
         assert many[("ln", seed)].value == one[("ln", seed)].value
 
-    # one population per (task, seeds): its trials run at the same time, a sweep's one by one
-    def overlap(trials: dict, a: tuple[str, int], b: tuple[str, int]) -> bool:
-        return bool(trials[b].datetime_start < trials[a].datetime_complete)
+    # one population per task (plain and penalty together): its trials run at the same time,
+    # a sweep's one by one
+    def together(trials: dict, a: tuple[str, int], b: tuple[str, int]) -> bool:
+        first, second = trials[a], trials[b]
+        return bool(
+            first.datetime_start < second.datetime_complete
+            and second.datetime_start < first.datetime_complete
+        )
 
-    for setting in ("plain", "penalty", "resets"):
-        assert overlap(many, (setting, 0), (setting, 1))
-        assert not overlap(one, (setting, 0), (setting, 1))
+    for a, b in [(("plain", 0), ("plain", 1)), (("plain", 1), ("penalty", 0))]:
+        assert together(many, a, b)
+        assert not together(one, a, b)
+    assert together(many, ("resets", 0), ("resets", 1))
     # each agent of a population trained with its own setting's λ
     for key, t in many.items():
         params = json.loads((Path(t.user_attrs["run_dir"]) / "hyperparameters.json").read_text())
