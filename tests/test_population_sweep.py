@@ -17,7 +17,12 @@ import pandas as pd
 import pytest
 import yaml
 
-from sb3_continuing.checkpoint import checkpoint_step, latest_checkpoint, list_checkpoints
+from sb3_continuing.checkpoint import (
+    CheckpointWarning,
+    checkpoint_step,
+    latest_checkpoint,
+    list_checkpoints,
+)
 from sb3_continuing.population_sweep import Point, population_key, take_population
 from sb3_continuing.sweep import SweepSpec, load_sweep_experiment, run_sweep, work
 
@@ -179,7 +184,14 @@ def test_population_sweep_writes_the_study_and_run_folders_of_a_sweep(tmp_path: 
         assert params["seed"] == key[1]
 
 
-def test_a_stopped_population_sweep_resumes_every_agent(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "how",
+    [
+        "SIGTERM",  # the worker checkpoints every agent and stops (exit status 130)
+        pytest.param("SIGKILL", marks=pytest.mark.slow),  # a dead worker: no checkpoint at the end
+    ],
+)
+def test_a_stopped_population_sweep_resumes_every_agent(how: str, tmp_path: Path) -> None:
     exp = _experiment(tmp_path / "e.yml", SETTINGS[:1], seeds=2, steps=1500, learning_starts=100)
     name = f"stop-{uuid.uuid4().hex[:8]}"
     log_dir = tmp_path / "runs"
@@ -221,14 +233,23 @@ def test_a_stopped_population_sweep_resumes_every_agent(tmp_path: Path) -> None:
         assert first.poll() is None, first.stdout.read() if first.stdout else ""
         assert time.monotonic() < deadline, "the sweep never reached step 200"
         time.sleep(0.2)
-    first.send_signal(signal.SIGTERM)
+    first.send_signal(getattr(signal, how))
     out = first.communicate(timeout=120)[0]
-    assert first.returncode == 130, out
-    assert "interrupted: 2 run(s) checkpointed" in out
+    if how == "SIGTERM":
+        assert first.returncode == 130, out
+        assert "interrupted: 2 run(s) checkpointed" in out
+    else:
+        assert first.returncode == -signal.SIGKILL
     stopped_at = {f: checkpoint_step(latest_checkpoint(f / "checkpoints")) for f in folders}
     assert len(set(stopped_at.values())) == 1, stopped_at  # the population's agents go in step
     assert all(200 <= s < 1500 for s in stopped_at.values()), stopped_at  # type: ignore[operator]
     before = {f: pd.read_csv(f / "progress.csv") for f in folders}
+    # a damaged newest checkpoint of one agent: that agent resumes from the one before
+    damaged = list_checkpoints(folders[0] / "checkpoints")
+    assert [checkpoint_step(p) for p in damaged][-1] == stopped_at[folders[0]]
+    with (damaged[-1] / "replay_buffer.pkl").open("r+b") as f:
+        f.truncate(100)
+    stopped_at[folders[0]] = checkpoint_step(damaged[-2])
     spec = SweepSpec(
         experiment=str(exp),
         budget="paper",
@@ -241,14 +262,16 @@ def test_a_stopped_population_sweep_resumes_every_agent(tmp_path: Path) -> None:
         agents_per_process=4,
         poll_s=0.5,
     )
-    status = work(spec)  # the same sweep again
+    with pytest.warns(CheckpointWarning, match="replay_buffer.pkl"):
+        status = work(spec)  # the same sweep again
     assert status.done
     study = optuna.load_study(study_name=name, storage=storage)
     done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     assert len(done) == 2
     for t in done:
         assert t.user_attrs["resume"] is True
-        assert t.user_attrs["retry_reason"] == "interrupted"
+        reason = "interrupted" if how == "SIGTERM" else "its worker stopped beating"
+        assert t.user_attrs["retry_reason"] == reason
         folder = Path(t.user_attrs["run_dir"])
         progress = pd.read_csv(folder / "progress.csv")
         assert progress["time/total_timesteps"].tolist() == list(range(100, 1600, 100))
