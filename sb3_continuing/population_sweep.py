@@ -5,9 +5,10 @@ A worker takes up to K of the grid's ``(setting, seed)`` points that can share o
 ``env_kwargs``, ``env_wrapper``), the same budget, the same network shape and every other
 shared keyword equal, different seeds; the settings may differ in the per-agent keywords
 (:data:`sb3_continuing.population.PER_AGENT_KEYWORDS`: λ, α̃, α_R̄, the learning rates, the
-target entropy). Settings that differ in anything else go to separate populations, and a point
-that a population cannot train (a callback such as RND or network resets, a learning-rate
-schedule, ``algo: sac``, layer norm...) runs alone, as without the flag.
+target entropy, RND's c_int when every agent has RND). Settings that differ in anything else go
+to separate populations, and a point that a population cannot train (a config callback such as
+network resets, a learning-rate schedule, ``algo: sac``, an activation other than ReLU...) runs
+alone, as without the flag.
 
 Each point is still one Optuna trial with its own value (the agent's online average reward),
 its own user attributes (``run_dir``, ``hostname``, ``num_timesteps``) and heartbeat, and its
@@ -91,6 +92,8 @@ def population_key(config: RunConfig) -> str | None:
             "n_timesteps": config.n_timesteps,
             "policy": config.policy,
             "shared": {k: v for k, v in hyper.items() if k not in PER_AGENT_KEYWORDS},
+            # RND on or off is the population's (its c_int may differ per agent)
+            "rnd": bool(kwargs.get("rnd_coef")),
         },
         sort_keys=True,
         default=str,

@@ -43,7 +43,16 @@ SETTINGS = [
     },
     {"name": "resets", "env": "ContinuingReacher-reset"},
     {"name": "rnd", "env": "ContinuingReacher-noreset", "switches": {"c_int": 0.1}},
-    {"name": "ln", "env": "ContinuingReacher-noreset", "switches": {"net_norm": "layer"}},
+    {
+        "name": "schedule",
+        "env": "ContinuingReacher-noreset",
+        "hyperparams": {"learning_rate": "lin_3e-4"},
+    },
+    {
+        "name": "tanh",
+        "env": "ContinuingReacher-noreset",
+        "hyperparams": {"policy_kwargs": {"net_arch": [32], "activation_fn": "nn.Tanh"}},
+    },
 ]
 
 
@@ -97,13 +106,15 @@ def test_population_key_groups_what_a_population_can_share(tmp_path: Path) -> No
     assert keys["penalty"] == keys["plain"]  # λ is a per-agent keyword
     assert population_key(exp.run_config("plain", 1)) == keys["plain"]  # the seed too
     assert keys["resets"] not in (None, keys["plain"])  # another task
-    assert keys["rnd"] is None  # RND: the population cannot train it, it runs alone
+    assert keys["rnd"] not in (None, keys["plain"])  # RND on: a population of its own
+    assert keys["schedule"] is None  # a learning-rate schedule: it runs alone
+    assert keys["tanh"] not in (None, keys["plain"])  # the population refuses it when built
 
     def point(setting: str, seed: int) -> Point:
         return Point(None, setting, seed, None, Path(), keys[setting], None)  # type: ignore[arg-type]
 
     pool = [point("plain", 0), point("resets", 0), point("penalty", 1), point("plain", 1)]
-    pool += [point("penalty", 2), point("rnd", 0)]
+    pool += [point("penalty", 2), point("schedule", 0)]
     group = take_population(pool, 8)
     assert [(p.setting, p.seed) for p in group] == [
         ("plain", 0),
@@ -113,7 +124,7 @@ def test_population_key_groups_what_a_population_can_share(tmp_path: Path) -> No
     ]
     assert [(p.setting, p.seed) for p in take_population(pool, 2)] == [("plain", 0), ("penalty", 1)]
     assert [p.setting for p in take_population(pool[1:], 8)] == ["resets"]
-    assert [p.setting for p in take_population(pool[-1:], 8)] == ["rnd"]
+    assert [p.setting for p in take_population(pool[-1:], 8)] == ["schedule"]
 
 
 def test_population_sweep_writes_the_study_and_run_folders_of_a_sweep(tmp_path: Path) -> None:
@@ -131,7 +142,7 @@ def test_population_sweep_writes_the_study_and_run_folders_of_a_sweep(tmp_path: 
     def by_point(study: optuna.Study) -> dict[tuple[str, int], optuna.trial.FrozenTrial]:
         return {(t.params["setting"], t.params["seed"]): t for t in study.trials}
 
-    assert len(pop.trials) == len(single.trials) == 10
+    assert len(pop.trials) == len(single.trials) == 12
     one, many = by_point(single), by_point(pop)
     assert sorted(many) == sorted(one)
     for key, t in many.items():
@@ -153,16 +164,18 @@ def test_population_sweep_writes_the_study_and_run_folders_of_a_sweep(tmp_path: 
         assert _files(run_dir) == _files(single_dir)
         assert "checkpoints/step_000000000200/manifest.json" in _files(run_dir)
         progress, single_progress = (pd.read_csv(d / "progress.csv") for d in (run_dir, single_dir))
-        assert list(progress.columns) == list(single_progress.columns)
+        # the same columns; their order is the order in which SB3's CSV writer first saw the
+        # keys, which may differ (an RND agent's train/ values are recorded at another point)
+        assert sorted(progress.columns) == sorted(single_progress.columns), key
         assert progress["time/total_timesteps"].tolist() == [100, 200]
         assert t.value == pytest.approx(progress["continuing/avg_reward"].mean())
         config = yaml.safe_load((run_dir / "config.yml").read_text())
         assert config == yaml.safe_load((single_dir / "config.yml").read_text())
-    # points that a population cannot train (RND; layer norm, refused by the population
+    # points that a population cannot train (a schedule; tanh, refused by the population
     # itself) run alone: the single runs, bit for bit
     for seed in (0, 1):
-        assert many[("rnd", seed)].value == one[("rnd", seed)].value
-        assert many[("ln", seed)].value == one[("ln", seed)].value
+        assert many[("schedule", seed)].value == one[("schedule", seed)].value
+        assert many[("tanh", seed)].value == one[("tanh", seed)].value
 
     # one population per task (plain and penalty together): its trials run at the same time,
     # a sweep's one by one
@@ -177,6 +190,7 @@ def test_population_sweep_writes_the_study_and_run_folders_of_a_sweep(tmp_path: 
         assert together(many, a, b)
         assert not together(one, a, b)
     assert together(many, ("resets", 0), ("resets", 1))
+    assert together(many, ("rnd", 0), ("rnd", 1))
     # each agent of a population trained with its own setting's λ
     for key, t in many.items():
         params = json.loads((Path(t.user_attrs["run_dir"]) / "hyperparameters.json").read_text())
