@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import socket
 import sys
@@ -38,7 +39,7 @@ import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import optuna
 from optuna.trial import TrialState
@@ -51,15 +52,19 @@ from sb3_continuing.population import (
     check_population_keywords,
 )
 from sb3_continuing.trials import (
+    StorageWait,
     TrialInterrupted,
     TrialLease,
     TrialLost,
     _Heartbeat,
-    _storage_errors,
     attempt_of,
     queue_retry,
     resume_folder,
+    storage_errors,
 )
+
+if TYPE_CHECKING:
+    from sb3_continuing.sweep import GridStatus
 
 #: checkpoints kept per run folder (as :class:`~sb3_continuing.checkpoint.CheckpointCallback`).
 KEEP_CHECKPOINTS = 2
@@ -242,7 +247,7 @@ class _Leases:
 
         try:
             states = self._states()
-        except _storage_errors() as exc:
+        except storage_errors() as exc:
             folders = [p.folder / "checkpoints" for p in self.points]
             for folder in folders:
                 _unlock_directory(folder)
@@ -253,7 +258,7 @@ class _Leases:
                 try:
                     states = self._states()
                     break
-                except _storage_errors():
+                except storage_errors():
                     continue
             if all(s == TrialState.RUNNING for s in states):
                 for folder in folders:
@@ -484,7 +489,7 @@ def run_group(spec: Any, exp: Experiment, study: optuna.Study, group: list[Point
 
 
 # ------------------------------------------------------------------------------ the worker
-def work_population(spec: Any, progress: Any = None) -> Any:
+def work_population(spec: Any, progress: Any = None) -> GridStatus:
     """One worker of a sweep with ``--agents-per-process K`` (:func:`sb3_continuing.sweep.work`
     with populations): run points, up to K at a time, until every grid point is complete.
 
@@ -501,6 +506,7 @@ def work_population(spec: Any, progress: Any = None) -> Any:
     n_points = len(exp.grid())
     k = spec.agents_per_process
     pool: list[Point] = []
+    wait = StorageWait(f"worker {os.getpid()} on {socket.gethostname()}")
 
     def poll() -> None:
         if progress is not None:
@@ -508,9 +514,15 @@ def work_population(spec: Any, progress: Any = None) -> Any:
 
     try:
         while True:
-            optuna.storages.fail_stale_trials(study)
-            status = grid_status(study, n_points)
-            poll()
+            try:
+                optuna.storages.fail_stale_trials(study)
+                status = grid_status(study, n_points)
+                poll()
+                wait.ok()
+            except storage_errors() as exc:  # the network is down: wait for it, lose nothing
+                wait.failed(exc)
+                time.sleep(spec.poll_s)
+                continue
             if status.done and not pool:
                 return status
             # hold up to 2K points, enough to fill one population of K

@@ -511,8 +511,7 @@ def work(spec: SweepSpec, progress: Reporter | None = None) -> GridStatus:
     if spec.agents_per_process > 1:
         from sb3_continuing.population_sweep import work_population
 
-        status: GridStatus = work_population(spec, progress)
-        return status
+        return work_population(spec, progress)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     exp = load_sweep_experiment(spec)
