@@ -294,3 +294,14 @@ def test_a_stopped_population_sweep_resumes_every_agent(how: str, tmp_path: Path
         pd.testing.assert_frame_equal(progress.iloc[: len(kept)], kept)
         assert checkpoint_step(latest_checkpoint(folder / "checkpoints")) == 1500
         assert (folder / "model.zip").exists()
+
+
+def test_agents_per_process_is_checked_in_one_line(capsys: pytest.CaptureFixture) -> None:
+    from sb3_continuing.sweep import main
+
+    conf = str(ROOT / "zoo_configs/experiments/penalties.yml")
+    assert main(["-conf", conf, "--budget", "smoke", "--agents-per-process", "0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        "python -m sb3_continuing.sweep: error: --agents-per-process must be >= 1, got 0"
+    ]
