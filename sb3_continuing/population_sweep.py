@@ -364,7 +364,9 @@ def train_population(
     configs = [p.config for p in points]
     first = configs[0]
     shared, per_agent = _population_kwargs(configs)
-    policy = policy_for_space(first.policy, _make_env(first).observation_space)
+    probe = _make_env(first)
+    policy = policy_for_space(first.policy, probe.observation_space)
+    probe.close()
     for config in configs:
         config.policy = policy
     try:
