@@ -24,6 +24,13 @@ def test_speed_prints_a_row_per_task_and_speedup_min_last(capsys) -> None:
     assert min(ratios) == pytest.approx(result, abs=5e-3)
 
 
+def _half_unit(number: str) -> float:
+    """Half a unit in the last printed digit of ``number`` (the most its rounding moved it)."""
+    number = number.strip()
+    decimals = len(number.split(".")[1]) if "." in number else 0
+    return 0.5 * 10.0**-decimals
+
+
 def test_population_prints_a_row_per_k_and_aggregate_speedup_last(capsys) -> None:
     argv = ["--agents", "1", "2", "--steps", "2", "--sb3-steps", "2", "--warmup", "1"]
     result = _load("population").main([*argv, "--learning-starts", "5", "--threads", "1"])
@@ -43,9 +50,13 @@ def test_population_prints_a_row_per_k_and_aggregate_speedup_last(capsys) -> Non
     # without K=8 the largest K is the reference: its ratio to the baseline is the result
     ratios = next(line for line in lines if line.startswith("agent-steps/s ÷ baseline"))
     assert float(ratios.split("K=2 ")[1]) == pytest.approx(result, abs=5e-3)
-    baseline = float(re.match(r"baseline=(\S+)", lines[-4]).group(1))  # type: ignore[union-attr]
-    k2 = next(line for line in lines if line.startswith("| population K=2"))
-    assert float(k2.split("|")[2]) / baseline == pytest.approx(result, rel=1e-3)
+    baseline_text = re.match(r"baseline=(\S+)", lines[-4]).group(1)  # type: ignore[union-attr]
+    baseline = float(baseline_text)
+    k2_text = next(line for line in lines if line.startswith("| population K=2")).split("|")[2]
+    k2_rate = float(k2_text)
+    # both figures are printed rounded: their ratio is the result within what rounding allows
+    rel = _half_unit(k2_text) / k2_rate + _half_unit(baseline_text) / baseline + 1e-3
+    assert k2_rate / baseline == pytest.approx(result, rel=rel)
 
 
 @pytest.mark.skipif(th.cuda.is_available(), reason="this machine has a CUDA device")
