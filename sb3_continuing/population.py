@@ -32,7 +32,8 @@ from __future__ import annotations
 
 import inspect
 from collections import defaultdict
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any, TypeVar
 
 import gymnasium as gym
@@ -94,6 +95,9 @@ SHARED_KEYWORDS: tuple[str, ...] = (
     "policy_objective",
     "temperature_loss",
     "rnd_kwargs",
+    "network_reset_interval",
+    "network_reset_variant",
+    "network_reset_scope",
 )
 
 _LEARNING_RATES = ("learning_rate", "critic_learning_rate", "ent_coef_learning_rate")
@@ -311,13 +315,11 @@ class ContinuingSACPopulation:
         self.generators = [
             th.Generator(device=self.device).manual_seed(seed) for seed in self.seeds
         ]
-        # RND's mask is drawn inside the agent's own code, from torch's CPU generator: each
-        # agent gets its own state of it
-        self._rnd_rng_states: list[th.Tensor] | None = None
-        if first.rnd is not None:
-            self._rnd_rng_states = [
-                th.Generator().manual_seed(seed + 1).get_state() for seed in self.seeds
-            ]
+        # RND's mask and a network reset's new weights are drawn inside the agent's own code,
+        # from torch's CPU generator: each agent gets its own state of it
+        self._cpu_rng_states = [
+            th.Generator().manual_seed(seed + 1).get_state() for seed in self.seeds
+        ]
 
     # ------------------------------------------------------------------ set-up
     def _check_agent(self, agent: ContinuingSAC) -> None:
@@ -350,6 +352,7 @@ class ContinuingSACPopulation:
             for t in q.parameters():
                 t.requires_grad_(False)
         learned = self.agents[0].ent_coef_optimizer is not None
+        resets = self.agents[0].network_reset_state is not None
         log_ent_coef = th.stack(
             [
                 (a.log_ent_coef.detach() if learned else th.log(a.ent_coef_tensor)).reshape(1, 1)  # type: ignore[union-attr]
@@ -371,9 +374,12 @@ class ContinuingSACPopulation:
             rates("lr_schedule"),
             rates("critic_lr_schedule"),
             rates("ent_coef_lr_schedule") if learned else None,
+            # per-agent step counts (StackedAdam) where an agent's optimizer can be cleared alone
             per_agent_rates=(
-                "learning_rate" in self.per_agent,
-                "learning_rate" in self.per_agent or "critic_learning_rate" in self.per_agent,
+                "learning_rate" in self.per_agent or resets,
+                "learning_rate" in self.per_agent
+                or "critic_learning_rate" in self.per_agent
+                or resets,
             ),
         )
         first = self.agents[0]
@@ -482,7 +488,13 @@ class ContinuingSACPopulation:
             )
             agent._episode_num += int(np.sum(dones))
             agent._update_current_progress_remaining(self.num_timesteps, total_timesteps)
-            agent._on_step()
+            schedule = agent.network_reset_state
+            if schedule is not None and schedule.due(self.num_timesteps):
+                with self._agent_random_state(k):  # the new weights come from torch's generator
+                    agent._on_step()  # logging window, network reset
+                self._load_reset_agent(k)
+            else:
+                agent._on_step()  # logging window
             self._obs[k] = np.asarray(new_obs, dtype=np.float32)[0]
         self.replay_buffer.add(
             th.from_numpy(self._step_obs).to(self.device),
@@ -490,6 +502,26 @@ class ContinuingSACPopulation:
             th.from_numpy(self._step_actions).to(self.device),
             th.from_numpy(self._step_rewards).to(self.device),
         )
+
+    def _load_reset_agent(self, k: int) -> None:
+        """Agent ``k``'s networks were re-initialized by its own network reset (its modules, a
+        copy of the critics in the targets, cleared optimizers, maybe α, H̄ or R̄): write them
+        into its slices and clear its slices of the optimizers."""
+        agent, s = self.agents[k], self.stacked
+        nets = [s.latent, s.mu, s.log_std, *s.critics, *s.critic_targets]
+        for net, modules in zip(nets, _network_modules(agent), strict=True):
+            net.load_from_modules(k, modules)
+        for optimizer in (s.actor_optimizer, s.critic_optimizer):
+            assert isinstance(optimizer, StackedAdam)
+            optimizer.reset_agent(k)
+        with th.no_grad():
+            if agent.log_ent_coef is not None:
+                s.log_ent_coef[k].copy_(agent.log_ent_coef.view(1, 1))
+            cleared = (
+                agent.network_reset_scope == "agent" and agent.network_reset_variant != "alpha"
+            )
+            if s.ent_coef_optimizer is not None and cleared:
+                s.ent_coef_optimizer.reset_agent(k)  # as reset_networks clears the temperature's
 
     def _sample_batch(self) -> tuple[tuple[th.Tensor, ...], th.Tensor]:
         """Each agent's batch indices and update noise, from its own generator."""
@@ -518,18 +550,23 @@ class ContinuingSACPopulation:
         r_bar = th.tensor(
             [a.r_bar for a in self.agents], dtype=th.float32, device=self.device
         ).view(-1, 1, 1)
-        if self._rnd_rng_states is not None:
+        first = self.agents[0]
+        if first.rnd is not None:
             rewards = self._with_intrinsic_rewards(obs, actions, rewards, next_obs)
-        if self.agents[0].target_entropy_adapter is not None:
-            # H̄ = −|A|·c moves at each period end of the agent's adaptive target entropy
+        if first.target_entropy_adapter is not None or first.network_reset_state is not None:
+            # H̄ moves: at each period end of the adaptive target entropy, at a reset's draw
             self.settings.target_entropy = th.tensor(
                 [float(a.target_entropy) for a in self.agents], device=self.device
             ).view(-1, 1, 1)
-        toggle_on = None
-        if self.agents[0].alpha_toggle_state is not None:
+        toggle_on = paused = None
+        if first.alpha_toggle_state is not None:
             toggle_on = th.tensor(
                 [a.alpha_toggle_state.on for a in self.agents],  # type: ignore[union-attr]
                 device=self.device,
+            )
+        if first.network_reset_state is not None:  # the agent's own rule: toggle, reset-α
+            paused = th.tensor(
+                [not a._temperature_updates_enabled() for a in self.agents], device=self.device
             )
         stats = self.stacked.update(
             obs,
@@ -541,6 +578,7 @@ class ContinuingSACPopulation:
             self.settings,
             toggle_on=toggle_on,
             q_scale=None if self.eta_q is None else self._move_eta_q,
+            temperature_paused=paused,
         )
         self._n_updates += 1
         self._last_stats = stats
@@ -552,19 +590,27 @@ class ContinuingSACPopulation:
         """RND, agent by agent with the agent's own code (``_interventions_before_batch``: its
         intrinsic reward and predictor step; not stacked), its Bernoulli mask drawn from the
         agent's own CPU random state: the rewards ``r + c_int·r_int`` of the critic target."""
-        assert self._rnd_rng_states is not None
         out = []
-        with th.random.fork_rng(devices=[]):
-            for k, agent in enumerate(self.agents):
-                th.set_rng_state(self._rnd_rng_states[k])
-                agent._train_stats = defaultdict(list)  # this step's values only
-                data = ReplayBufferSamples(
-                    obs[k], actions[k], next_obs[k], th.zeros_like(rewards[k]), rewards[k]
-                )
+        for k, agent in enumerate(self.agents):
+            agent._train_stats = defaultdict(list)  # this step's values only
+            data = ReplayBufferSamples(
+                obs[k], actions[k], next_obs[k], th.zeros_like(rewards[k]), rewards[k]
+            )
+            with self._agent_random_state(k):
                 agent._interventions_before_batch(data)
-                out.append(agent._with_intrinsic_reward(rewards[k]))
-                self._rnd_rng_states[k] = th.get_rng_state()
+            out.append(agent._with_intrinsic_reward(rewards[k]))
         return th.stack(out)
+
+    @contextmanager
+    def _agent_random_state(self, k: int) -> Iterator[None]:
+        """Inside the block torch's CPU generator is agent ``k``'s own; outside it is as it
+        was."""
+        with th.random.fork_rng(devices=[]):
+            th.set_rng_state(self._cpu_rng_states[k])
+            try:
+                yield
+            finally:
+                self._cpu_rng_states[k] = th.get_rng_state()
 
     def _move_eta_q(self, min_q: th.Tensor) -> th.Tensor:
         """η_Q of every agent moved by its batch's min-Q values (the Q-scaled objective)."""

@@ -136,6 +136,18 @@ class StackedNet:
             after_product = kind == "linear"
         return x
 
+    def load_from_modules(self, k: int, modules: Sequence[nn.Module]) -> None:
+        """Write ordinary modules' parameters (the same layer list) into agent ``k``'s slice."""
+        with th.no_grad():
+            layer: Any
+            for (kind, tensors, _), layer in zip(self.layers, modules, strict=True):
+                if kind == "linear":
+                    tensors[0][k].copy_(layer.weight.T)
+                    tensors[1][k, 0].copy_(layer.bias)
+                elif kind == "layer_norm" and tensors:
+                    tensors[0][k, 0].copy_(layer.weight)
+                    tensors[1][k, 0].copy_(layer.bias)
+
     def copy_to_modules(self, k: int, modules: Sequence[nn.Module]) -> None:
         """Write agent ``k``'s parameters into ordinary modules (the same layer list)."""
         with th.no_grad():
@@ -201,6 +213,14 @@ class StackedAdam:
     def zero_grad(self) -> None:
         for p in self.params:
             p.grad = None
+
+    @th.no_grad()
+    def reset_agent(self, k: int) -> None:
+        """Forget agent ``k``'s moments and step count (a cleared optimizer)."""
+        self.steps[k] = 0
+        for m, v in zip(self.exp_avg, self.exp_avg_sq, strict=True):
+            m[k].zero_()
+            v[k].zero_()
 
     @th.no_grad()
     def step(self, mask: th.Tensor | None = None) -> None:
@@ -344,6 +364,7 @@ class StackedSAC:
         settings: UpdateSettings,
         toggle_on: th.Tensor | None = None,
         q_scale: Callable[[th.Tensor], th.Tensor] | None = None,
+        temperature_paused: th.Tensor | None = None,
     ) -> dict[str, th.Tensor]:
         """One gradient step of every agent, in the order of ``ContinuingSAC.train``.
 
@@ -358,6 +379,8 @@ class StackedSAC:
         :param q_scale: the Q-scaled objective: a function that moves η_Q by the batch's
             ``min_j Q_j(s, π(s))`` (``[K, batch, 1]``) and returns the new η_Q ``(K,)``;
             ``None``: the plain objective.
+        :param temperature_paused: ``(K,)`` bools: agents whose temperature takes no step
+            (the α̃-toggle on, network reset-α); ``None``: ``toggle_on``.
         :return: per-agent statistics (``(K,)`` tensors, detached) under SB3's log keys.
         """
         # Action by the current actor for the sampled state
@@ -373,7 +396,8 @@ class StackedSAC:
                 weight = self.log_ent_coef.exp()
             ent_coef_loss = entropy_coef_loss(weight, log_prob, settings.target_entropy)
             stats["train/ent_coef_loss"] = ent_coef_loss.detach()
-            moving = None if toggle_on is None else ~toggle_on
+            paused = toggle_on if temperature_paused is None else temperature_paused
+            moving = None if paused is None else ~paused
             if moving is None or bool(moving.any()):
                 self.ent_coef_optimizer.zero_grad()
                 ent_coef_loss.sum().backward()

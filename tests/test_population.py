@@ -106,7 +106,7 @@ def _assert_same_update(
         noise = _noise(100 + t, rnd=rnd).unsqueeze(1).expand(2, k, 16, 2).contiguous()
         if rnd:  # the mask of the single agent's draw, from each agent's own random state
             th.manual_seed(100 + t)
-            population._rnd_rng_states = [th.get_rng_state() for _ in range(k)]
+            population._cpu_rng_states = [th.get_rng_state() for _ in range(k)]
         stats = population.update(*stacked, noise)
         for key in ("train/critic_loss", "train/actor_loss", "train/ent_coef_loss"):
             if key in single.logger.name_to_value:  # the losses of this step, as logged
@@ -203,10 +203,13 @@ def test_the_same_update_for_an_agent_with_its_own_learning_rates() -> None:
     _assert_same_update({}, per_agent=per_agent, index=1)
 
 
-def _run(seeds: list[int], per_agent: dict[str, list[Any]], steps: int = 60) -> Any:
-    rnd = dict(rnd_kwargs=dict(hidden_dim=16, output_dim=8)) if "rnd_coef" in per_agent else {}
+def _run(
+    seeds: list[int], per_agent: dict[str, list[Any]], steps: int = 60, **keywords: Any
+) -> Any:
+    if "rnd_coef" in per_agent:
+        keywords["rnd_kwargs"] = dict(hidden_dim=16, output_dim=8)
     population = ContinuingSACPopulation(
-        "MlpPolicy", ENV, seeds=seeds, per_agent=per_agent, **SMALL, **rnd
+        "MlpPolicy", ENV, seeds=seeds, per_agent=per_agent, **SMALL, **keywords
     )
     population.learn(steps)
     return population
@@ -228,14 +231,28 @@ def _agent_zero(population: Any) -> dict[str, th.Tensor]:
         dict(per_agent=dict(reward_action_penalty=[0.0, 0.0, 0.5])),
         dict(per_agent=dict(rnd_coef=[1.0, 1.0, 3.0])),
         dict(seeds=[0, 1, 7], per_agent=dict(rnd_coef=[1.0, 1.0, 1.0])),
+        dict(seeds=[0, 1, 7], keywords=dict(network_reset_interval=40)),
+        dict(
+            per_agent=dict(learning_rate=[3e-4, 3e-4, 1e-2]),
+            keywords=dict(network_reset_interval=40, network_reset_variant="alpha"),
+        ),
     ],
-    ids=["seed", "learning_rate", "reward_action_penalty", "rnd_coef", "seed_with_rnd"],
+    ids=[
+        "seed",
+        "learning_rate",
+        "reward_action_penalty",
+        "rnd_coef",
+        "seed_with_rnd",
+        "seed_with_network_resets",
+        "learning_rate_with_reset_alpha",
+    ],
 )
 def test_agents_are_independent(change: dict[str, Any]) -> None:
     per_agent = change.get("per_agent", {})
+    keywords = change.get("keywords", {})
     baseline = {k: [v[0], v[1], v[0]] for k, v in per_agent.items()}
-    a = _agent_zero(_run([0, 1, 2], baseline))
-    b = _agent_zero(_run(change.get("seeds", [0, 1, 2]), per_agent))
+    a = _agent_zero(_run([0, 1, 2], baseline, **keywords))
+    b = _agent_zero(_run(change.get("seeds", [0, 1, 2]), per_agent, **keywords))
     for key in a:
         assert th.equal(a[key], b[key]), key  # bit-identical
     # and the change is real: agent 2 is not the same (the test can fail)
@@ -308,7 +325,6 @@ def test_agent_saves_loads_and_predicts(tmp_path: Path) -> None:
     ("keywords", "message"),
     [
         (dict(policy_delay=2), "ContinuingSACPopulation does not support policy_delay=2"),
-        (dict(network_reset_interval=100), "does not support network_reset_interval=100"),
         (dict(critic_mode="fixed"), "does not support critic_mode='fixed'"),
         (dict(seed=3), "one seed per agent in `seeds`"),
         (dict(per_agent=dict(gamma=[0.9])), "per_agent['gamma']: not a per-agent setting"),
@@ -331,3 +347,48 @@ def test_rnd_on_some_agents_only_is_refused() -> None:
         ContinuingSACPopulation(
             "MlpPolicy", ENV, seeds=[0, 1], per_agent=dict(rnd_coef=[None, 1.0])
         )
+
+
+@pytest.mark.parametrize("variant", ["keep_alpha", "alpha", "target_entropy"])
+def test_a_network_reset_reaches_the_stacked_networks_and_clears_the_agents_adam(
+    variant: str,
+) -> None:
+    population = ContinuingSACPopulation(
+        "MlpPolicy",
+        ENV,
+        seeds=[0, 1],
+        network_reset_interval=30,
+        network_reset_variant=variant,
+        **{**SMALL, "learning_starts": 10},
+    )
+    train = population._train_step
+    # no update after the collection of step 30 (the reset's step): the slices must hold the
+    # agents' freshly drawn networks
+    population._train_step = lambda: None if population.num_timesteps == 30 else train()  # type: ignore[method-assign]
+    population.learn(30)
+    stacked = population.stacked
+    for k, agent in enumerate(population.agents):
+        assert agent.network_reset_state is not None
+        assert agent.network_reset_state.resets_done == 1
+        critic = [p.detach() for p in agent.critic.parameters()]
+        actor = [p.detach() for p in agent.actor.parameters()]
+        for mine, theirs in zip(stacked.critic_params, critic, strict=True):
+            assert th.equal(
+                mine[k].reshape(-1), theirs.T.reshape(-1) if theirs.dim() == 2 else theirs
+            )
+        for mine, theirs in zip(stacked.actor_params, actor, strict=True):
+            assert th.equal(
+                mine[k].reshape(-1), theirs.T.reshape(-1) if theirs.dim() == 2 else theirs
+            )
+        for target, critic_param in zip(stacked.target_params, stacked.critic_params, strict=True):
+            assert th.equal(target[k], critic_param[k])  # the targets copy the new critics
+        for optimizer in (stacked.actor_optimizer, stacked.critic_optimizer):
+            assert float(optimizer.steps[k]) == 0  # type: ignore[union-attr]
+            assert all(float(m[k].abs().sum()) == 0 for m in optimizer.exp_avg)  # type: ignore[union-attr]
+        assert agent.log_ent_coef is not None
+        assert float(stacked.log_ent_coef[k].detach()) == pytest.approx(float(agent.log_ent_coef))
+    if variant == "target_entropy":
+        population._train_step = train  # type: ignore[method-assign]
+        population.learn(1, reset_num_timesteps=False)
+        drawn = [float(a.target_entropy) for a in population.agents]
+        assert population.settings.target_entropy.view(-1).tolist() == pytest.approx(drawn)
