@@ -110,6 +110,8 @@ from sb3_continuing.trials import (
 )
 
 PROG = "python -m sb3_continuing.sweep"
+#: Tries to open a storage whose tables another command is creating at the same moment.
+SCHEMA_ATTEMPTS = 3
 DEFAULT_HEARTBEAT_S = 10
 DEFAULT_GRACE_S = 60
 #: Retries of a point that failed (an error, or a worker that stopped beating), per command.
@@ -197,13 +199,22 @@ def make_storage(
         if heartbeat_interval is not None:
             callback = RetryStale(max_retries)
         try:
-            return RDBStorage(
-                url,
-                engine_kwargs=engine_kwargs,
-                heartbeat_interval=heartbeat_interval,
-                grace_period=grace_period,
-                heartbeat_stale_trial_callback=callback,
-            )
+            for attempt in range(SCHEMA_ATTEMPTS):
+                try:
+                    return RDBStorage(
+                        url,
+                        engine_kwargs=engine_kwargs,
+                        heartbeat_interval=heartbeat_interval,
+                        grace_period=grace_period,
+                        heartbeat_stale_trial_callback=callback,
+                    )
+                except Exception as exc:
+                    # commands that open one new database at once all create its tables and
+                    # stamp its schema version: the slower ones fail on what the first made
+                    if not _schema_race(exc) or attempt == SCHEMA_ATTEMPTS - 1:
+                        raise
+                    time.sleep(0.5 * (attempt + 1))
+            raise AssertionError("unreachable")  # pragma: no cover
         except ImportError as exc:
             raise ValueError(f"storage {mask_password(url)}: missing driver ({exc})") from None
         except Exception as exc:  # sqlalchemy's errors are many lines long: keep the first
@@ -211,6 +222,16 @@ def make_storage(
             raise ValueError(
                 f"cannot reach storage {mask_password(url)}: {first.strip()}"
             ) from None
+
+
+def _schema_race(exc: Exception) -> bool:
+    """Whether opening a storage failed only because another command was creating its tables
+    (sqlite: "table … already exists", "UNIQUE constraint failed: alembic_version…";
+    PostgreSQL: "duplicate key value violates unique constraint", "… already exists")."""
+    text = str(exc)
+    version_stamp = "alembic_version" in text or "version_info" in text
+    duplicate = "UNIQUE constraint failed" in text or "duplicate key value" in text
+    return "already exists" in text or (version_stamp and duplicate)
 
 
 def without_password(url: str) -> str:

@@ -223,3 +223,40 @@ def test_a_url_without_password_takes_it_from_pgpass(
     optuna.create_study(study_name=name, storage=storage)
     assert name in optuna.get_all_study_names(storage)
     optuna.delete_study(study_name=name, storage=storage)
+
+
+def test_a_storage_whose_tables_another_command_is_creating_opens(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Two sweep commands started at once on one new database: the slower one's table creation
+    fails with "already exists" (seen with two `--settings` sweeps on one sqlite file); it must
+    open the storage that the faster one made, and any other error still stops it at once."""
+    import sb3_continuing.sweep as sweep
+
+    real, calls = sweep.RDBStorage, []
+
+    races = [
+        "(sqlite3.OperationalError) table study_directions already exists",
+        "(sqlite3.IntegrityError) UNIQUE constraint failed: alembic_version.version_num",
+    ]
+
+    def racing(*args: object, **kwargs: object) -> object:
+        calls.append(1)
+        if len(calls) <= len(races):
+            raise RuntimeError(races[len(calls) - 1])
+        return real(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(sweep, "RDBStorage", racing)
+    url = f"sqlite:///{tmp_path / 'new.db'}"
+    assert isinstance(make_storage(url), real)
+    assert len(calls) == 3
+
+    def broken(*args: object, **kwargs: object) -> object:
+        calls.append(1)
+        raise RuntimeError("(sqlite3.OperationalError) unable to open database file")
+
+    monkeypatch.setattr(sweep, "RDBStorage", broken)
+    calls.clear()
+    with pytest.raises(ValueError, match=r"cannot reach storage .*unable to open database file"):
+        make_storage(url)
+    assert len(calls) == 1
