@@ -738,6 +738,23 @@ def hand_over_to_tune(argv: Sequence[str]) -> int:
     return tune.main(rest)
 
 
+def resume_command(run_dir: str | Path) -> str:
+    """The command that continues an interrupted run, runnable as printed: this environment's
+    Python by its path (``make demo`` installs into ``.venv`` without activating it, so a bare
+    ``python`` may lack the packages), e.g. ``.venv/bin/python -m sb3_continuing.train --resume
+    runs/continuing_sac/ContinuingReacher-noreset_1``.
+
+    :param run_dir: the run folder.
+    """
+    import shlex
+
+    from sb3_continuing.cli import script_command
+
+    return (
+        f"{script_command('python')} -m sb3_continuing.train --resume {shlex.quote(str(run_dir))}"
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``python -m sb3_continuing.train``."""
 
@@ -785,8 +802,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if result.interrupted:
             print(
                 f"{result.interrupted}: stopped after the checkpoint at step "
-                f"{result.num_timesteps}; continue with "
-                f"{PROG} --resume {result.run_dir}"
+                f"{result.num_timesteps}; continue with {resume_command(result.run_dir)}"
             )
         return 0
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
+import shlex
 import signal
 import subprocess
 import sys
@@ -471,3 +472,21 @@ def test_optimize_hands_over_to_tune(monkeypatch: pytest.MonkeyPatch) -> None:
             "3",
         ]
     ]
+
+
+def test_the_printed_resume_command_runs_without_an_activated_environment(
+    tmp_path: Path,
+) -> None:
+    from sb3_continuing.train import resume_command
+
+    run = tmp_path / "runs" / "my run"
+    command = shlex.split(resume_command(run))
+    assert command[1:] == ["-m", "sb3_continuing.train", "--resume", str(run)]
+    assert Path(command[0]).resolve() == Path(sys.executable).resolve()
+    # a fresh shell after make demo: the environment's bin folder is not on PATH
+    env = {**os.environ, "PATH": "/usr/bin:/bin"}
+    done = subprocess.run(
+        [*command[:3], "--help"], env=env, capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "--resume" in done.stdout
