@@ -93,7 +93,10 @@ def test_tune_lambda_runs_its_trials_in_the_storage(runs: dict[str, tuple[str, P
     import optuna
 
     out, folder = runs["tune"]
-    assert f"watch it with: {dashboard_command('sqlite:///lambda.db')}" in out
+    with pytest.MonkeyPatch.context() as patch:  # the command as printed from the example's folder
+        patch.chdir(folder)
+        expected = dashboard_command("sqlite:///lambda.db")
+    assert f"watch it with: {expected}" in out
     assert "best λ = " in out
     study = optuna.load_study(study_name="tune-lambda", storage=f"sqlite:///{folder}/lambda.db")
     assert len(study.trials) == 2
