@@ -102,11 +102,10 @@ from sb3_continuing.trials import (
     Reporter,
     RetryStale,
     StorageWait,
-    TrialInterrupted,
-    resume_folder,
     revive,
     run_trial,
     storage_errors,
+    train_in_folder,
 )
 
 PROG = "python -m sb3_continuing.sweep"
@@ -464,8 +463,6 @@ def run_point(spec: SweepSpec, exp: Experiment, trial: optuna.Trial, callbacks: 
     :param callbacks: callbacks for the run (the trial's lease).
     :raises TrialInterrupted: when SIGINT / SIGTERM stopped the run after a checkpoint.
     """
-    from sb3_continuing.train import run_experiment
-
     setting = str(trial.suggest_categorical("setting", [s.name for s in exp.settings]))
     seed = int(trial.suggest_categorical("seed", list(exp.seeds)))
     for other in trial.study.get_trials(deepcopy=False):
@@ -477,23 +474,9 @@ def run_point(spec: SweepSpec, exp: Experiment, trial: optuna.Trial, callbacks: 
             trial.set_user_attr("skipped", f"grid point taken by trial {other.number}")
             raise optuna.TrialPruned("duplicate grid point")
     folder = run_dir_of(spec.log_dir, setting, seed)
-    trial.set_user_attr("run_dir", str(folder))
     config = exp.run_config(setting, seed)
-    wanted = bool(trial.user_attrs.get("resume"))
-    resume = resume_folder(folder, config, wanted, lock_timeout=2.0 * (spec.grace_period or 60))
-    if resume is None and folder.exists():
-        shutil.rmtree(folder)
-    result = run_experiment(
-        config,
-        run_dir=folder,
-        callbacks=callbacks,
-        checkpoint_interval_steps=spec.checkpoint_interval_steps,
-        resume=resume,
-    )
-    trial.set_user_attr("num_timesteps", result.num_timesteps)
-    if result.interrupted:
-        raise TrialInterrupted(f"{result.interrupted} at step {result.num_timesteps}")
-    return result.online_average_reward
+    result = train_in_folder(trial, spec, config, folder, callbacks=callbacks)
+    return float(result.online_average_reward)
 
 
 def describe_point(trial: FrozenTrial) -> str:

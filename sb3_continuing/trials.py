@@ -462,6 +462,43 @@ def resume_folder(folder: Path, config: Any, wanted: bool, lock_timeout: float) 
     return folder
 
 
+def train_in_folder(
+    trial: optuna.Trial, spec: Any, config: Any, folder: Path, **run_kwargs: Any
+) -> Any:
+    """Train ``config`` into the trial's run folder, continuing the folder's run where the trial
+    asks to resume (:func:`resume_folder`), else starting the folder afresh; record ``run_dir``
+    and ``num_timesteps`` on the trial.
+
+    :param trial: the running trial.
+    :param spec: the sweep's or tuning's spec (``grace_period``, ``checkpoint_interval_steps``).
+    :param config: the run's :class:`~sb3_continuing.config.RunConfig`.
+    :param folder: the run folder.
+    :param run_kwargs: more keywords of :func:`sb3_continuing.train.run_experiment`.
+    :return: the :class:`~sb3_continuing.train.RunResult`.
+    :raises TrialInterrupted: when SIGINT / SIGTERM stopped the run after a checkpoint.
+    """
+    import shutil
+
+    from sb3_continuing.train import run_experiment
+
+    trial.set_user_attr("run_dir", str(folder))
+    wanted = bool(trial.user_attrs.get("resume"))
+    resume = resume_folder(folder, config, wanted, lock_timeout=2.0 * (spec.grace_period or 60))
+    if resume is None and folder.exists():
+        shutil.rmtree(folder)
+    result = run_experiment(
+        config,
+        run_dir=folder,
+        checkpoint_interval_steps=spec.checkpoint_interval_steps,
+        resume=resume,
+        **run_kwargs,
+    )
+    trial.set_user_attr("num_timesteps", result.num_timesteps)
+    if result.interrupted:
+        raise TrialInterrupted(f"{result.interrupted} at step {result.num_timesteps}")
+    return result
+
+
 # ------------------------------------------------------------------------------ progress
 class Reporter:
     """A line per finished trial and a progress bar (on a terminal) of finished units.

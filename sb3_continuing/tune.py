@@ -40,7 +40,6 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
-import shutil
 import sys
 import time
 import warnings
@@ -75,11 +74,10 @@ from sb3_continuing.sweep import (
 from sb3_continuing.trials import (
     Reporter,
     StorageWait,
-    TrialInterrupted,
-    resume_folder,
     revive,
     run_trial,
     storage_errors,
+    train_in_folder,
 )
 
 PROG = "python -m sb3_continuing.tune"
@@ -204,7 +202,6 @@ def make_objective(spec: TuneSpec) -> Any:
     A retry (of an interrupted, dead or failed trial) keeps the first trial's run folder and
     seed; after an interruption or a dead worker it continues from the folder's newest
     checkpoint."""
-    from sb3_continuing.train import run_experiment
 
     def objective(trial: optuna.Trial, callbacks: list[Any]) -> float:
         values = {
@@ -230,22 +227,7 @@ def make_objective(spec: TuneSpec) -> Any:
             return not trial.should_prune()
 
         folder = Path(spec.log_dir) / f"trial_{chain}"
-        trial.set_user_attr("run_dir", str(folder))
-        wanted = bool(trial.user_attrs.get("resume"))
-        resume = resume_folder(folder, config, wanted, lock_timeout=2.0 * (spec.grace_period or 60))
-        if resume is None and folder.exists():
-            shutil.rmtree(folder)
-        result = run_experiment(
-            config,
-            run_dir=folder,
-            on_window=report,
-            callbacks=callbacks,
-            checkpoint_interval_steps=spec.checkpoint_interval_steps,
-            resume=resume,
-        )
-        trial.set_user_attr("num_timesteps", result.num_timesteps)
-        if result.interrupted:
-            raise TrialInterrupted(f"{result.interrupted} at step {result.num_timesteps}")
+        result = train_in_folder(trial, spec, config, folder, on_window=report, callbacks=callbacks)
         if result.stopped:
             raise optuna.TrialPruned(f"pruned at step {result.num_timesteps}")
         return result.online_average_reward
