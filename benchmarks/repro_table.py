@@ -15,13 +15,15 @@ windows ending at or before step ``N``, and ``--after-steps N`` only those after
 
 ``--claim`` prints what a reproduction claim reports, per seed and per setting: the whole-run
 average reward, the last-quarter average reward (windows after 3/4 of the run's last step), the
-goal reaches (summed over the run) and the state variance over the first ``--variance-steps``
-(200,000 by default, the paper's variance panel); ``--compare A B`` adds the test of the
-difference of the settings' whole-run means, ``A − B``: a bootstrap 95% interval (resampling
-each setting's runs, 10,000 times, seeded) and Welch's t-test with its two-sided p-value::
+goal reaches (the run's count: ``continuing/goal_reaches`` counts so far) and the state variance
+over the first ``--variance-steps`` (200,000 by default, the paper's variance panel); ``--compare A
+B`` adds the test of the difference of the settings' means, ``A − B``: a bootstrap 95% interval
+(resampling each setting's runs, 10,000 times, seeded) and Welch's t-test with its two-sided
+p-value. With ``--claim``, ``--first-steps N`` cuts every run at step ``N`` first (runs stopped at
+different steps are compared over the same steps)::
 
-    python benchmarks/repro_table.py results/r_bar_variance-medium/*/seed_* --claim \\
-        --compare reset noreset
+    python benchmarks/repro_table.py results/r_bar_variance_ReacherNoReset-short-paper/*/seed_* \\
+        --claim --compare "with resets" "without resets" --first-steps 58000
 """
 
 from __future__ import annotations
@@ -133,6 +135,18 @@ class RunSummary:
     state_variance: float
 
 
+def truncated(run: Run, last_step: int | None) -> Run:
+    """``run`` with only its windows ending at or before ``last_step`` (all if None), so that runs
+    stopped at different steps are compared over the same steps."""
+    if last_step is None:
+        return run
+    keep = run.steps <= last_step
+    data = run.data[keep].reset_index(drop=True)
+    return Run(
+        path=run.path, setting=run.setting, steps=run.steps[keep], data=data, config=run.config
+    )
+
+
 def summarize(run: Run, variance_steps: int) -> RunSummary:
     """The claim's numbers of one run (NaN where a metric was never logged)."""
     last = int(run.steps[-1]) if run.steps.size else 0
@@ -143,7 +157,7 @@ def summarize(run: Run, variance_steps: int) -> RunSummary:
         steps=last,
         whole_run=window_average(run, REWARD, None, None),
         last_quarter=window_average(run, REWARD, None, 0.75 * last),
-        goal_reaches=float(reaches.sum()) if steps.size else math.nan,
+        goal_reaches=float(reaches[-1]) if steps.size else math.nan,  # a count so far
         state_variance=window_average(run, VARIANCE, variance_steps, None),
     )
 
@@ -238,7 +252,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     runs = [load_run(d) for d in args.run_dirs]
     if args.claim:
-        summaries = [summarize(r, args.variance_steps) for r in runs]
+        summaries = [summarize(truncated(r, args.first), args.variance_steps) for r in runs]
         print(claim_tables(summaries, args.digits))
         if args.compare:
             try:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from types import ModuleType
 
+import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -55,13 +56,14 @@ def test_rows_hold_mean_and_standard_error_by_hand(
 
 
 def _claim_run(path: Path, label: str, seed: int, rewards: list[float], reaches: list[int]) -> str:
-    """A run folder of 4 windows of 50,000 steps (a 200,000-step run)."""
+    """A run folder of 4 windows of 50,000 steps (a 200,000-step run); ``reaches`` per window
+    (written as the run's count so far, as ContinuingSAC logs ``continuing/goal_reaches``)."""
     path.mkdir(parents=True)
     pd.DataFrame(
         {
             "time/total_timesteps": [50_000 * (i + 1) for i in range(4)],
             "continuing/avg_reward": rewards,
-            "continuing/goal_reaches": reaches,
+            "continuing/goal_reaches": list(np.cumsum(reaches)),
             "continuing/state_variance": [4.0, 2.0, 1.0, 1.0],
         }
     ).to_csv(path / "progress.csv", index=False)
@@ -103,6 +105,11 @@ def test_claim_tables_and_difference_by_hand(tmp_path: Path, capsys: pytest.Capt
     low, high = (float(v) for v in whole.split("[")[1].split("]")[0].split(", "))
     # every resampled difference lies between min(a) − max(b) = 1 and max(a) − min(b) = 4
     assert 1.0 <= low < 2.667 < high <= 4.0
+    # --first-steps cuts every run first: at 100,000 steps reset's seed 0 has windows 0 and 1
+    table.main([*dirs, *args, "--first-steps", "100000"])
+    assert capsys.readouterr().out.splitlines()[2] == (
+        "| reset | 0 | 100000 | 0.500 | 1.000 | 1.000 | 3.000 |"
+    )
     # the bootstrap is seeded: the same interval twice
     table.main([*dirs, *args, "--compare", "reset", "noreset"])
     assert capsys.readouterr().out.strip().splitlines()[13] == whole
@@ -120,3 +127,25 @@ def test_claim_compare_refuses_a_missing_setting_or_one_run(
     assert "no setting 'plain'; settings: noreset, reset" in capsys.readouterr().err
     assert table.main([*dirs, "--claim", "--compare", "reset", "noreset"]) == 2
     assert "needs at least two runs per setting, got 1 and 1" in capsys.readouterr().err
+
+
+def test_benchmarks_md_tables_rebuild_from_the_committed_results(
+    capsys: pytest.CaptureFixture,
+) -> None:
+    """Every table of benchmarks.md marked ``<!-- repro_table: ARGS -->`` is what
+    ``python benchmarks/repro_table.py ARGS`` prints from the committed ``results/`` now."""
+    import re
+    import shlex
+
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "benchmarks.md").read_text()
+    blocks = re.findall(r"<!-- repro_table: (.*?) -->\n```text\n(.*?)```", text, re.S)
+    assert blocks, "benchmarks.md has no table marked <!-- repro_table: ARGS -->"
+    table = _load()
+    for args, expected in blocks:
+        argv = shlex.split(args)
+        dirs = [str(p) for pattern in argv if "*" in pattern for p in sorted(root.glob(pattern))]
+        assert dirs, f"{args}: no run folder under {root}"
+        flags = [a for a in argv if "*" not in a]
+        assert table.main([*dirs, *flags]) == 0
+        assert capsys.readouterr().out == expected, args

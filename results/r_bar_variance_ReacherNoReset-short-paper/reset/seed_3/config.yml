@@ -1,0 +1,40 @@
+algo: continuing_sac
+env: ContinuingReacher-reset
+n_timesteps: 100000
+seed: 3
+policy: MlpPolicy
+preset: paper
+source: /work/wt/check/zoo_configs/continuing_sac.yml
+hyperparams:
+  policy_kwargs:
+    net_arch:
+    - 256
+    - 256
+    activation_fn: nn.ReLU
+  buffer_size: 1000000
+  batch_size: 256
+  gamma: 0.99
+  learning_rate: 0.0003
+  critic_learning_rate: 0.0001
+  ent_coef_learning_rate: 0.0001
+  tau: 0.005
+  r_bar_step_size: 0.0003
+  r_bar_estimator: ema
+  ent_coef: auto
+  target_entropy: auto
+  learning_starts: 100
+  train_freq: 1
+  gradient_steps: 1
+  log_interval_steps: 1000
+env_kwargs: {}
+env_wrapper: []
+callback: []
+normalize: null
+frame_stack: null
+extra:
+  experiment: r_bar_variance_ReacherNoReset
+  figure: fig:r_bar_variance_ReacherNoReset-v5
+  setting: reset
+  label: with resets
+  switches: {}
+  budget: short
