@@ -269,7 +269,12 @@ def test_two_hosts_a_cut_and_a_return(tmp_path: Path, monkeypatch: pytest.Monkey
         complete = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
         points = sorted((t.params["setting"], t.params["seed"]) for t in complete)
         assert points == sorted((s["name"], k) for s in SETTINGS for k in range(SEEDS))  # once
-        assert {t.user_attrs["hostname"] for t in complete} == set(HOSTS)
+        # both hosts ran trials (on a quiet machine host-b may finish every point while host-a
+        # is cut off: host-a's trials are then the lost ones, failed and retried on host-b)
+        assert {t.user_attrs["hostname"] for t in trials if "hostname" in t.user_attrs} == set(
+            HOSTS
+        )
+        assert {t.user_attrs["hostname"] for t in complete} <= set(HOSTS)
         log_a = (tmp_path / "host-a.log").read_text()
         assert "storage unreachable" in log_a
         assert "Traceback" not in log_a + (tmp_path / "host-b.log").read_text()
