@@ -52,7 +52,9 @@ from sb3_continuing.stacked_update import (
     StackedNet,
     StackedSAC,
     UpdateSettings,
+    actor_updates_at,
     modules_of,
+    noise_draws,
 )
 from wrappers import make_env
 
@@ -79,6 +81,7 @@ SHARED_KEYWORDS: tuple[str, ...] = (
     "buffer_size",
     "learning_starts",
     "batch_size",
+    "policy_delay",
     "tau",
     "gamma",
     "ent_coef",
@@ -526,10 +529,11 @@ class ContinuingSACPopulation:
     def _sample_batch(self) -> tuple[tuple[th.Tensor, ...], th.Tensor]:
         """Each agent's batch indices and update noise, from its own generator."""
         size, batch = self.replay_buffer.size(), self.agents[0].batch_size
+        draws = noise_draws(self._actor_updates())
         indices, noise = [], []
         for g in self.generators:
             indices.append(th.randint(size, (batch,), generator=g, device=self.device))
-            noise.append(th.randn((2, batch, self.action_dim), generator=g, device=self.device))
+            noise.append(th.randn((draws, batch, self.action_dim), generator=g, device=self.device))
         batch_data = self.replay_buffer.gather(th.stack(indices))
         return batch_data, th.stack(noise, dim=1)
 
@@ -546,7 +550,9 @@ class ContinuingSACPopulation:
         noise: th.Tensor,
     ) -> dict[str, th.Tensor]:
         """One gradient step of every agent on the given batches (``[K, batch, dim]``) and
-        standard normal draws (``[2, K, batch, |A|]``: for ``π(·|s)`` and ``π(·|s′)``)."""
+        standard normal draws (``[n, K, batch, |A|]``, in the single agent's order: for
+        ``π(·|s)`` and ``π(·|s′)``; with ``policy_delay=d`` only ``π(·|s′)``'s on a step without
+        actor update, and ``d`` for ``π(·|s)`` on one with: :meth:`StackedSAC.update`)."""
         r_bar = th.tensor(
             [a.r_bar for a in self.agents], dtype=th.float32, device=self.device
         ).view(-1, 1, 1)
@@ -579,10 +585,15 @@ class ContinuingSACPopulation:
             toggle_on=toggle_on,
             q_scale=None if self.eta_q is None else self._move_eta_q,
             temperature_paused=paused,
+            actor_updates=self._actor_updates(),
         )
         self._n_updates += 1
-        self._last_stats = stats
+        self._last_stats.update(stats)  # the actor's keep their last step's under policy_delay
         return stats
+
+    def _actor_updates(self) -> int:
+        """The actor steps of the next update (TD3's delayed policy update)."""
+        return actor_updates_at(self._n_updates, self.agents[0].policy_delay)
 
     def _with_intrinsic_rewards(
         self, obs: th.Tensor, actions: th.Tensor, rewards: th.Tensor, next_obs: th.Tensor

@@ -25,6 +25,7 @@ from per-agent generators, so an agent's update does not depend on its neighbour
 
 from __future__ import annotations
 
+from collections import defaultdict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -365,13 +366,15 @@ class StackedSAC:
         toggle_on: th.Tensor | None = None,
         q_scale: Callable[[th.Tensor], th.Tensor] | None = None,
         temperature_paused: th.Tensor | None = None,
+        actor_updates: int = 1,
     ) -> dict[str, th.Tensor]:
         """One gradient step of every agent, in the order of ``ContinuingSAC.train``.
 
         :param obs: ``[K, batch, obs_dim]`` (and likewise ``actions``, ``next_obs``;
             ``rewards`` ``[K, batch, 1]``): each agent's own batch.
-        :param noise: ``[2, K, batch, |A|]`` standard normal draws: for ``π(·|s)`` and for
-            ``π(·|s′)``.
+        :param noise: standard normal draws ``[n, K, batch, |A|]`` in the single agent's order
+            (:func:`noise_draws` gives ``n``): for ``π(·|s)``, for ``π(·|s′)``, then one for each
+            further actor update; with ``actor_updates=0`` the one for ``π(·|s′)`` only.
         :param r_bar: R̄ per agent, ``(K, 1, 1)``.
         :param settings: γ, τ and the per-agent values.
         :param toggle_on: ``(K,)`` bools: where the α̃-toggle is on (α̂ = α̃, temperature
@@ -381,32 +384,35 @@ class StackedSAC:
             ``None``: the plain objective.
         :param temperature_paused: ``(K,)`` bools: agents whose temperature takes no step
             (the α̃-toggle on, network reset-α); ``None``: ``toggle_on``.
-        :return: per-agent statistics (``(K,)`` tensors, detached) under SB3's log keys.
+        :param actor_updates: the temperature and actor steps after the critic's: 1, or with
+            TD3's delayed policy update (``policy_delay=d``) ``d`` on every d-th step and 0 on
+            the others (the authors' code).
+        :return: per-agent statistics (``(K,)`` tensors, detached) under SB3's log keys (the
+            actor's and the temperature's only on a step that updates them).
         """
-        # Action by the current actor for the sampled state
-        actions_pi, log_prob = self.action_log_prob(obs, noise[0], settings.epsilon)
-        log_prob = log_prob.unsqueeze(-1)
-        stats: dict[str, th.Tensor] = {}
-
-        # Temperature: J(α) = E[−log α·(log π + H̄)] (α detached for the other losses)
-        ent_coef = th.exp(self.log_ent_coef.detach())
-        if self.ent_coef_optimizer is not None:
-            weight = self.log_ent_coef  # −log α·(log π + H̄), or −α·(log π + H̄)
-            if settings.temperature_loss == "alpha":
-                weight = self.log_ent_coef.exp()
-            ent_coef_loss = entropy_coef_loss(weight, log_prob, settings.target_entropy)
-            stats["train/ent_coef_loss"] = ent_coef_loss.detach()
-            paused = toggle_on if temperature_paused is None else temperature_paused
-            moving = None if paused is None else ~paused
-            if moving is None or bool(moving.any()):
-                self.ent_coef_optimizer.zero_grad()
-                ent_coef_loss.sum().backward()
-                self.ent_coef_optimizer.step(moving)
-        stats["train/ent_coef"] = ent_coef.reshape(-1)
+        if noise.shape[0] != noise_draws(actor_updates):
+            raise ValueError(
+                f"{noise_draws(actor_updates)} noise draws for {actor_updates} actor updates, "
+                f"got {noise.shape[0]}"
+            )
+        stats: dict[str, list[th.Tensor]] = defaultdict(list)  # one value per step taken
+        paused = toggle_on if temperature_paused is None else temperature_paused
+        actions_pi = log_prob = None
+        if actor_updates:
+            # Action by the current actor for the sampled state
+            actions_pi, log_prob = self.action_log_prob(obs, noise[0], settings.epsilon)
+            log_prob = log_prob.unsqueeze(-1)
+            ent_coef = self._temperature_step(log_prob, settings, paused, stats)
+        else:
+            ent_coef = th.exp(self.log_ent_coef.detach())
+        stats["train/ent_coef"].append(ent_coef.reshape(-1))
 
         # Critic: y = r − R̄ + γ·(min_j Q̄_j(s′, a′) − α·log π(a′|s′))
         with th.no_grad():
-            next_actions, next_log_prob = self.action_log_prob(next_obs, noise[1], settings.epsilon)
+            next_noise = noise[1] if actor_updates else noise[0]
+            next_actions, next_log_prob = self.action_log_prob(
+                next_obs, next_noise, settings.epsilon
+            )
             q_next = self.q_values(self.critic_targets, next_obs, next_actions, detached=True)
             next_q = th.minimum(q_next[0], q_next[1]) if len(q_next) == 2 else q_next[0]
             for q in q_next[2:]:
@@ -415,22 +421,78 @@ class StackedSAC:
             target_q = differential_td_target(rewards, r_bar, settings.gamma, next_value)
         current_q = self.q_values(self.critics, obs, actions, detached=False)
         loss_q = critic_loss(current_q, target_q)
-        stats["train/critic_loss"] = loss_q.detach()
+        stats["train/critic_loss"].append(loss_q.detach())
         self.critic_optimizer.zero_grad()
         loss_q.sum().backward()
         self.critic_optimizer.step()
 
-        # Actor: the gradient through min_j Q_j(s, π(s)) reaches the actions only
+        for repeat in range(actor_updates):
+            if repeat:  # the delay made up for: another temperature and actor step
+                actions_pi, log_prob = self.action_log_prob(
+                    obs, noise[1 + repeat], settings.epsilon
+                )
+                log_prob = log_prob.unsqueeze(-1)
+                ent_coef = self._temperature_step(log_prob, settings, paused, stats)
+            assert actions_pi is not None
+            assert log_prob is not None
+            self._actor_step(
+                obs, actions_pi, log_prob, ent_coef, settings, toggle_on, q_scale, stats
+            )
+
+        polyak_update_foreach(self.critic_params, self.target_params, settings.tau)
+        # the mean over this step's actor updates, as ContinuingSAC.train logs them
+        return {
+            key: values[0] if len(values) == 1 else th.stack(values).mean(dim=0)
+            for key, values in stats.items()
+        }
+
+    def _temperature_step(
+        self,
+        log_prob: th.Tensor,
+        settings: UpdateSettings,
+        paused: th.Tensor | None,
+        stats: dict[str, list[th.Tensor]],
+    ) -> th.Tensor:
+        """α of every agent for this step (detached), after a step of J(α) =
+        E[−log α·(log π + H̄)] (or the authors' E[−α·(log π + H̄)]) where it is learned and
+        not paused."""
+        ent_coef = th.exp(self.log_ent_coef.detach())
+        if self.ent_coef_optimizer is not None:
+            weight = self.log_ent_coef  # −log α·(log π + H̄), or −α·(log π + H̄)
+            if settings.temperature_loss == "alpha":
+                weight = self.log_ent_coef.exp()
+            ent_coef_loss = entropy_coef_loss(weight, log_prob, settings.target_entropy)
+            stats["train/ent_coef_loss"].append(ent_coef_loss.detach())
+            moving = None if paused is None else ~paused
+            if moving is None or bool(moving.any()):
+                self.ent_coef_optimizer.zero_grad()
+                ent_coef_loss.sum().backward()
+                self.ent_coef_optimizer.step(moving)
+        return ent_coef
+
+    def _actor_step(
+        self,
+        obs: th.Tensor,
+        actions_pi: th.Tensor,
+        log_prob: th.Tensor,
+        ent_coef: th.Tensor,
+        settings: UpdateSettings,
+        toggle_on: th.Tensor | None,
+        q_scale: Callable[[th.Tensor], th.Tensor] | None,
+        stats: dict[str, list[th.Tensor]],
+    ) -> None:
+        """One step of every actor; the gradient through min_j Q_j(s, π(s)) reaches the
+        actions only."""
         q_pi = self.q_values(self.critics, obs, actions_pi, detached=True)
         min_q = q_pi[0]
         for q in q_pi[1:]:
             min_q = th.minimum(min_q, q)
-        stats["train/q_std"] = min_q.detach().std(dim=(-2, -1))
-        stats["train/neg_log_pi"] = -log_prob.detach().mean(dim=(-2, -1))
+        stats["train/q_std"].append(min_q.detach().std(dim=(-2, -1)))
+        stats["train/neg_log_pi"].append(-log_prob.detach().mean(dim=(-2, -1)))
         eta_q = None
         if q_scale is not None:
             eta_q = q_scale(min_q.detach())  # η_Q ← 0.99·η_Q + 0.01·max(P95 − P5, 1)
-            stats["train/eta_q"] = eta_q
+            stats["train/eta_q"].append(eta_q)
         alpha_hat: th.Tensor = ent_coef
         if toggle_on is not None:
             alpha_hat = th.where(toggle_on.view(-1, 1, 1), settings.alpha_tilde, ent_coef)
@@ -446,10 +508,27 @@ class StackedSAC:
             target_entropy=settings.target_entropy,
             action_penalty=settings.policy_action_penalty,
         )
-        stats["train/actor_loss"] = loss_pi.detach()
+        stats["train/actor_loss"].append(loss_pi.detach())
         self.actor_optimizer.zero_grad()
         loss_pi.sum().backward()
         self.actor_optimizer.step()
 
-        polyak_update_foreach(self.critic_params, self.target_params, settings.tau)
-        return stats
+
+def noise_draws(actor_updates: int) -> int:
+    """How many ``[K, batch, |A|]`` standard normal draws an update with ``actor_updates``
+    actor steps takes: one for ``π(·|s′)`` and one for each actor step.
+
+    >>> noise_draws(1), noise_draws(0), noise_draws(2)
+    (2, 1, 3)
+    """
+    return 1 + actor_updates
+
+
+def actor_updates_at(n_updates: int, policy_delay: int) -> int:
+    """The actor steps of gradient step ``n_updates + 1`` under TD3's delayed policy update
+    (ContinuingSAC.train's rule): ``policy_delay`` on every ``policy_delay``-th step, else 0.
+
+    >>> [actor_updates_at(n, 2) for n in range(4)], actor_updates_at(7, 1)
+    ([0, 2, 0, 2], 1)
+    """
+    return policy_delay if (n_updates + 1) % policy_delay == 0 else 0

@@ -15,6 +15,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 from sb3_continuing import ContinuingSAC, ContinuingSACPopulation, make_env
+from sb3_continuing.stacked_update import noise_draws
 
 ENV = "ContinuingReacher-noreset"
 SMALL: dict[str, Any] = dict(
@@ -46,15 +47,13 @@ def _single_update(model: ContinuingSAC, batch: tuple[th.Tensor, ...], noise_see
     model.train(1, obs.shape[0])
 
 
-def _noise(noise_seed: int, batch: int = 16, rnd: bool = False) -> th.Tensor:
+def _noise(noise_seed: int, batch: int = 16, rnd: bool = False, draws: int = 2) -> th.Tensor:
     """The draws the single agent's fast path makes after ``th.manual_seed(noise_seed)`` (after
-    RND's Bernoulli mask with ``rnd``)."""
+    RND's Bernoulli mask with ``rnd``): ``draws`` of them, one after another."""
     th.manual_seed(noise_seed)
     if rnd:
         th.rand(batch)
-    first = th.empty(batch, 2).normal_()
-    second = th.empty(batch, 2).normal_()
-    return th.stack([first, second])
+    return th.stack([th.empty(batch, 2).normal_() for _ in range(draws)])
 
 
 def _params(model: ContinuingSAC) -> dict[str, th.Tensor]:
@@ -99,17 +98,21 @@ def _assert_same_update(
             for agent in population.agents:
                 setup(agent, t)
         batch = _batch(seed=10 + t)
+        single.logger.name_to_value.clear()  # this step's values only
         _single_update(single, batch, noise_seed=100 + t)
         k = population.n_agents
         stacked = [x.unsqueeze(0).expand(k, *x.shape).contiguous() for x in batch]
         rnd = single.rnd is not None
-        noise = _noise(100 + t, rnd=rnd).unsqueeze(1).expand(2, k, 16, 2).contiguous()
+        draws = noise_draws(population._actor_updates())
+        noise = _noise(100 + t, rnd=rnd, draws=draws).unsqueeze(1)
+        noise = noise.expand(draws, k, 16, 2).contiguous()
         if rnd:  # the mask of the single agent's draw, from each agent's own random state
             th.manual_seed(100 + t)
             population._cpu_rng_states = [th.get_rng_state() for _ in range(k)]
         stats = population.update(*stacked, noise)
         for key in ("train/critic_loss", "train/actor_loss", "train/ent_coef_loss"):
             if key in single.logger.name_to_value:  # the losses of this step, as logged
+                assert key in stats, key
                 expected_loss = single.logger.name_to_value[key]
                 assert float(stats[key][index]) == pytest.approx(expected_loss, rel=1e-4), key
     after = _params(population.agent(index))
@@ -123,6 +126,29 @@ def _assert_same_update(
 
 def test_a_population_of_one_makes_the_update_of_continuing_sac() -> None:
     _assert_same_update({})
+
+
+@pytest.mark.parametrize(
+    "keywords",
+    [
+        dict(policy_delay=2),
+        dict(policy_delay=3, ent_coef=0.1),
+        # the authors' code: delayed policy, their temperature loss, tanh-squashed log-std
+        dict(
+            policy_delay=2,
+            temperature_loss="alpha",
+            critic_learning_rate=1e-3,
+            ent_coef_learning_rate=1e-3,
+            policy_kwargs=dict(
+                net_arch=[32, 32], squash_log_std=True, layer_norm_affine=False, ortho_init=True
+            ),
+        ),
+    ],
+)
+def test_the_same_update_with_the_delayed_policy_update(keywords: dict[str, Any]) -> None:
+    # steps 1..6: the actor and the temperature learn policy_delay times on every
+    # policy_delay-th step and not at all on the others, with the single agent's noise draws
+    _assert_same_update(keywords, updates=6)
 
 
 def test_the_same_update_with_a_fixed_temperature_and_gamma_tau() -> None:
@@ -324,7 +350,7 @@ def test_agent_saves_loads_and_predicts(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("keywords", "message"),
     [
-        (dict(policy_delay=2), "ContinuingSACPopulation does not support policy_delay=2"),
+        (dict(n_steps=3), "ContinuingSACPopulation does not support n_steps=3"),
         (dict(critic_mode="fixed"), "does not support critic_mode='fixed'"),
         (dict(seed=3), "one seed per agent in `seeds`"),
         (dict(per_agent=dict(gamma=[0.9])), "per_agent['gamma']: not a per-agent setting"),
