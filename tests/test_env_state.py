@@ -5,6 +5,7 @@ from __future__ import annotations
 import pickle
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 
@@ -127,3 +128,28 @@ def test_mismatched_chain_or_bad_state_is_refused() -> None:
         set_env_state(env_a, {**state, "version": 99})
     with pytest.raises(TypeError, match="cannot capture the simulator of PendulumEnv"):
         get_env_state(gym.make("Pendulum-v1"))
+
+
+def test_a_state_saved_as_a_joint_limit_engages_restores_bit_for_bit() -> None:
+    """Reacher's elbow under random actions runs into its joint limit: after some steps the
+    saved (stale) island arrays are empty while a forward pass of the saved position has the
+    limit's row (``iacc`` sized 0 against 2). Restoring used to refuse such a state ("saved
+    MuJoCo iacc has shape (0,), this model's is (2,)"), and a sweep's resume then restarted
+    the run from step 0 (issue 12)."""
+    a, b = make_env("ContinuingReacher-noreset"), make_env("ContinuingReacher-noreset")
+    a.reset(seed=0)
+    b.reset(seed=1)
+    model, data = a.unwrapped.model, a.unwrapped.data
+    rng = np.random.default_rng(0)
+    varied = 0
+    for _ in range(200):
+        probe = mujoco.MjData(model)
+        probe.qpos[:], probe.qvel[:] = data.qpos, data.qvel
+        mujoco.mj_forward(model, probe)
+        varied += probe.nidof != data.nidof  # the stale arrays' size is not the forward's
+        set_env_state(b, get_env_state(a))
+        action = rng.uniform(-1, 1, 2)
+        ra, rb = a.step(action), b.step(action)
+        assert np.array_equal(ra[0], rb[0])
+        assert ra[1:4] == rb[1:4]
+    assert varied >= 1  # the trajectory does reach the case (at step 35 with MuJoCo 3.11)

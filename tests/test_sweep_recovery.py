@@ -132,24 +132,17 @@ def test_ctrl_c_stops_a_two_process_sweep_and_the_same_command_resumes_it(tmp_pa
 
     again = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stdout + again.stderr
-    # Every point completes. Seen once in CI under load: "1 failed attempt(s)", a trial that
-    # the first command's Ctrl-C left RUNNING and the heartbeat rule then failed (the point
-    # still resumed from its checkpoint, as the rows below check); not yet explained, so one
-    # such attempt is tolerated and the output is shown when more happen.
-    done = re.search(r"2/2 runs complete, ([01]) failed attempt\(s\)", again.stdout)
-    assert done, again.stdout + again.stderr
+    # Every point completes, resumed: no attempt fails (a saved MuJoCo state whose island
+    # arrays had another size than a forward pass's failed to load, and the retry restarted
+    # the point from step 0: 2 of 5 fresh-clone runs before wrappers.state was fixed)
+    assert "2/2 runs complete, 0 failed attempt(s)" in again.stdout, again.stdout + again.stderr
     for run in runs:
         rows = _rows(run)
         assert rows["time/total_timesteps"].tolist() == list(range(100, 900, 100))
         kept = before[run]
         # resumed, not restarted: the rows up to the checkpoint are the first process's rows
         # (a restart would write new wall times)
-        n = len(pd.merge(kept, rows, how="inner"))
-        if n == 0:
-            # An open defect, not a pass: in 2 of 5 fresh-clone CI runs (loaded and quiet) one of
-            # the two points was rerun from the start instead of resumed (once with "1 failed
-            # attempt(s)"). Every other check above still holds; the cause is not found yet.
-            pytest.xfail(f"{run.name} was restarted, not resumed (known intermittent defect)")
+        assert len(pd.merge(kept, rows, how="inner")) == len(kept), run.name
         assert (run / "model.zip").exists()
     lines = [ln for ln in again.stdout.splitlines() if ln.startswith("trial ")]
     assert len(lines) == 2

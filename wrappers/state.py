@@ -37,8 +37,9 @@ Walking the wrapper chain from the outermost layer through each ``.env`` to the 
     last substep, and Gymnasium's tasks read them before stepping (Ant's and Humanoid's
     forward reward take the position "before" from ``xpos`` / ``xipos``). Recomputing them
     with ``mj_forward`` would change that reward, so they are restored as saved. Arrays whose
-    size changes with the contacts (``efc_*``, ``iefc_*``, ``efm_*``, ``island_*``) and the
-    plugin pointers are left to ``mj_forward``, which the next step recomputes anyway.
+    size changes with the contacts (``efc_*``, ``iefc_*``, ``efm_*``, ``island_*``, and the
+    island degrees of freedom's ``iacc*``, ``ifrc_*``) and the plugin pointers are left to
+    ``mj_forward``, which the next step recomputes anyway.
 
   Restoring sets the integration state, runs ``mj_forward`` and ``mj_rnePostConstraint``,
   then writes the derived arrays back;
@@ -110,7 +111,18 @@ MJ_INTEGRATION_FIELDS = (
     "plugin_state",
 )
 # MjData arrays that are sized by the current constraints (not by the model) or hold pointers.
-_MJ_VARIABLE_PREFIXES = ("efc_", "iefc_", "efm_", "island_", "map_efc2iefc", "map_iefc2efc")
+# ``iacc*`` and ``ifrc_*`` are sized by the constraint islands' degrees of freedom (``nidof``):
+# 0 at a step without an active constraint, Reacher's 2 when a joint limit is hit.
+_MJ_VARIABLE_PREFIXES = (
+    "efc_",
+    "iefc_",
+    "efm_",
+    "island_",
+    "map_efc2iefc",
+    "map_iefc2efc",
+    "iacc",
+    "ifrc_",
+)
 _MJ_POINTERS = ("plugin", "plugin_data")
 
 
@@ -211,7 +223,9 @@ def _set_sim(base: Any, sim: dict[str, Any]) -> None:
     # stale derived arrays exactly as the saved run had them.
     mujoco.mj_forward(model, data)
     mujoco.mj_rnePostConstraint(model, data)
-    _write_arrays(data, sim["derived"], required=False)
+    # (a state saved before the island arrays were known to vary may still hold them)
+    derived = {n: v for n, v in sim["derived"].items() if not n.startswith(_MJ_VARIABLE_PREFIXES)}
+    _write_arrays(data, derived, required=False)
 
 
 def _rng_state(rng: np.random.Generator | None) -> dict[str, Any] | None:
