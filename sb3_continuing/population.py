@@ -30,6 +30,7 @@ networks, optimizer state and replay buffer into its ``ContinuingSAC`` (save, lo
 
 from __future__ import annotations
 
+import base64
 import inspect
 from collections import defaultdict
 from collections.abc import Callable, Iterator, Sequence
@@ -288,11 +289,16 @@ class ContinuingSACPopulation:
         self.seeds = [int(s) for s in seeds]
         self.per_agent = per_agent
         self.keywords = dict(keywords)
-        self.agents: list[ContinuingSAC] = []
+        agents = []
         for k, seed in enumerate(self.seeds):
             agent_keywords = {**keywords, **{n: v[k] for n, v in per_agent.items()}}
             task = make_env(env) if isinstance(env, str) else env()
-            self.agents.append(ContinuingSAC(policy, task, seed=seed, **agent_keywords))
+            agents.append(ContinuingSAC(policy, task, seed=seed, **agent_keywords))
+        self._assemble(agents)
+
+    def _assemble(self, agents: list[ContinuingSAC]) -> None:
+        """Stack the agents' networks, optimizers and buffers (``seeds`` and ``per_agent`` set)."""
+        self.agents = agents
         first = self.agents[0]
         if len({agent.rnd is None for agent in self.agents}) > 1:
             raise ValueError("per_agent['rnd_coef'] must be set for every agent or for none")
@@ -323,6 +329,102 @@ class ContinuingSACPopulation:
         self._cpu_rng_states = [
             th.Generator().manual_seed(seed + 1).get_state() for seed in self.seeds
         ]
+
+    # ------------------------------------------------------------------ checkpoints
+    def checkpoint_state(self, k: int) -> dict[str, Any]:
+        """What agent ``k``'s checkpoint (of :meth:`agent`) needs besides the agent to rejoin
+        this population exactly (:meth:`from_agents`): its place, the population's update count
+        and buffer position, the agent's generators. JSON-friendly.
+
+        :param k: the agent.
+        """
+        return {
+            "index": k,
+            "seeds": list(self.seeds),
+            "per_agent": sorted(self.per_agent),
+            "n_updates": self._n_updates,
+            "buffer_pos": self.replay_buffer.pos,
+            "buffer_full": self.replay_buffer.full,
+            "generator": _encode_state(self.generators[k].get_state()),
+            "cpu_rng": _encode_state(self._cpu_rng_states[k]),
+        }
+
+    @classmethod
+    def from_agents(
+        cls: type[SelfPopulation],
+        agents: Sequence[ContinuingSAC],
+        states: Sequence[dict[str, Any]],
+    ) -> SelfPopulation:
+        """The population that wrote these agents' checkpoints, as it was then: agents loaded
+        from checkpoints of :meth:`agent` (``sb3_continuing.checkpoint.load_checkpoint``) with
+        their :meth:`checkpoint_state`; training on continues bit for bit (CPU) as if it had
+        not stopped.
+
+        :param agents: every agent of the population, in its order, loaded at the same step.
+        :param states: their :meth:`checkpoint_state`, in the same order.
+        :raises ValueError: if they are not one population's agents at one step.
+        """
+        agents = list(agents)
+        if not agents or len(states) != len(agents):
+            raise ValueError(f"{len(agents)} agents for {len(states)} checkpoint states")
+        first = states[0]
+        for k, (agent, state) in enumerate(zip(agents, states, strict=True)):
+            same = {key: state[key] for key in ("seeds", "per_agent", "n_updates", "buffer_pos")}
+            if state["index"] != k or same != {key: first[key] for key in same}:
+                raise ValueError(f"agent {k}'s checkpoint is not agent {k} of this population")
+            if agent.num_timesteps != agents[0].num_timesteps:
+                raise ValueError(
+                    f"agents at different steps ({agents[0].num_timesteps}, "
+                    f"{agent.num_timesteps}): not one population's checkpoint"
+                )
+        if len(first["seeds"]) != len(agents):
+            raise ValueError(f"the population had {len(first['seeds'])} agents, got {len(agents)}")
+        self = cls.__new__(cls)
+        self.seeds = [int(seed) for seed in first["seeds"]]
+        self.per_agent = {
+            name: [getattr(a, name, None) for a in agents] for name in first["per_agent"]
+        }
+        self.keywords = {}
+        self._assemble(agents)
+        self.num_timesteps = int(agents[0].num_timesteps)
+        self._n_updates = int(first["n_updates"])
+        for k, state in enumerate(states):
+            self.generators[k].set_state(_decode_state(state["generator"]))
+            self._cpu_rng_states[k] = _decode_state(state["cpu_rng"])
+        self.replay_buffer.pos = int(first["buffer_pos"])
+        self.replay_buffer.full = bool(first["buffer_full"])
+        s = self.stacked
+        for k, agent in enumerate(agents):
+            _load_adam_state(s.actor_optimizer, s.actor_params, agent.actor.optimizer, k)
+            _load_adam_state(s.critic_optimizer, s.critic_params, agent.critic.optimizer, k)
+            if s.ent_coef_optimizer is not None and agent.ent_coef_optimizer is not None:
+                ent = agent.ent_coef_optimizer
+                _load_adam_state(s.ent_coef_optimizer, [s.log_ent_coef], ent, k)
+            self._load_buffer(k, agent)
+        return self
+
+    def _load_buffer(self, k: int, agent: ContinuingSAC) -> None:
+        """Agent ``k``'s transitions (oldest first in its own buffer, as :meth:`agent` wrote
+        them) into its rows of the population's buffer, where the population had them."""
+        buffer = agent.replay_buffer
+        assert isinstance(buffer, ReplayBuffer)
+        size = buffer.buffer_size if buffer.full else buffer.pos
+        order = np.arange(size)
+        if buffer.full:
+            order = (order + buffer.pos) % buffer.buffer_size
+        pop = self.replay_buffer
+        places = np.arange(size)
+        if size == pop.capacity:  # wrapped: the oldest transition sits at the write position
+            places = (places + int(pop.pos)) % pop.capacity
+        rows = th.as_tensor(places + k * pop.capacity, device=self.device)
+        parts = (
+            (pop.observations, buffer.observations[order, 0]),
+            (pop.next_observations, np.asarray(buffer.next_observations[order])[:, 0]),
+            (pop.actions, buffer.actions[order, 0]),
+            (pop.rewards, buffer.rewards[order, 0].reshape(-1, 1)),
+        )
+        for target, values in parts:
+            target[rows] = th.as_tensor(np.asarray(values, dtype=np.float32), device=self.device)
 
     # ------------------------------------------------------------------ set-up
     def _check_agent(self, agent: ContinuingSAC) -> None:
@@ -736,6 +838,56 @@ def _copy_adam_state(
             "exp_avg": exp_avg,
             "exp_avg_sq": exp_avg_sq,
         }
+
+
+def _load_adam_state(
+    target: Any, params: list[th.Tensor], source: th.optim.Optimizer, i: int
+) -> None:
+    """Write an agent's Adam moments and step count into slice ``i`` of a stacked optimizer
+    (the reverse of :func:`_copy_adam_state`)."""
+    source_params = [p for group in source.param_groups for p in group["params"]]
+    for stacked, p in zip(params, source_params, strict=True):
+        state = source.state.get(p)
+        if not state:
+            continue  # no step taken yet
+        step = float(state["step"])
+        moments = state["exp_avg"], state["exp_avg_sq"]
+        if isinstance(target, StackedAdam):
+            j = next(n for n, q in enumerate(target.params) if q is stacked)
+            target.steps[i] = step
+            stacked_moments = target.exp_avg[j], target.exp_avg_sq[j]
+        else:
+            stacked_state = target.state[stacked]
+            if not stacked_state:
+                stacked_state.update(
+                    step=th.tensor(step, dtype=th.float32, device=stacked.device),
+                    exp_avg=th.zeros_like(stacked),
+                    exp_avg_sq=th.zeros_like(stacked),
+                )
+            elif float(stacked_state["step"]) != step:
+                others = float(stacked_state["step"])
+                raise ValueError(f"agent {i}'s Adam took {step:g} steps, the others {others:g}")
+            stacked_moments = stacked_state["exp_avg"], stacked_state["exp_avg_sq"]
+        with th.no_grad():
+            for into, value in zip(stacked_moments, moments, strict=True):
+                into[i].copy_(_stacked_layout(value, into.shape[1:]))
+
+
+def _stacked_layout(value: th.Tensor, shape: th.Size) -> th.Tensor:
+    """A module's tensor in its stacked slice's layout (the reverse of :func:`_agent_slice`)."""
+    value = value.detach()
+    if value.dim() == 2:  # a Linear's weight [out, in] -> [in, out]
+        return value.T
+    return value.reshape(shape)
+
+
+def _encode_state(state: th.Tensor) -> str:
+    """A generator's state (a uint8 tensor) as text for a JSON manifest."""
+    return base64.b64encode(state.cpu().numpy().tobytes()).decode("ascii")
+
+
+def _decode_state(text: str) -> th.Tensor:
+    return th.frombuffer(bytearray(base64.b64decode(text)), dtype=th.uint8).clone()
 
 
 def _agent_slice(stacked: th.Tensor, i: int, shape: th.Size) -> th.Tensor:

@@ -35,6 +35,7 @@ import signal
 import socket
 import sys
 import time
+import uuid
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -116,6 +117,8 @@ class Point:
     folder: Path
     key: str | None
     heartbeat: _Heartbeat
+    #: with a checkpoint of a population to rejoin: the run folders of its agents, in order
+    members: tuple[str, ...] = ()
 
     def stop_beating(self) -> None:
         self.heartbeat.__exit__(None, None, None)
@@ -131,7 +134,50 @@ def take_population(pool: list[Point], k: int) -> list[Point]:
     first = pool[0]
     if first.key is None:
         return [first]
+    if first.members:  # a population to rejoin: all of its agents, in their order, or alone
+        group = [p for p in pool if p.key == first.key]
+        if len(group) != len(first.members) or len(group) > k:
+            return [first]
+        return sorted(group, key=lambda p: first.members.index(str(p.folder)))
     return [first, *[p for p in pool[1:] if p.key == first.key][: k - 1]]
+
+
+def _population_of(folder: Path) -> dict[str, Any] | None:
+    """The population record of a run folder's newest intact checkpoint (``id``, ``members``
+    and :meth:`~sb3_continuing.population.ContinuingSACPopulation.checkpoint_state`), or None
+    for a single run's checkpoint."""
+    from sb3_continuing.checkpoint import latest_checkpoint, verify_checkpoint
+
+    try:
+        manifest = verify_checkpoint(latest_checkpoint(folder))
+    except (FileNotFoundError, ValueError):
+        return None
+    saved = manifest.get("extra", {}).get("population")
+    return saved if isinstance(saved, dict) and "members" in saved else None
+
+
+def _common_checkpoints(points: list[Point]) -> list[Path] | None:
+    """Each point's intact checkpoint at the newest step where every point has one written by
+    the same population (a damaged newest one of any agent: all go back to the one before);
+    None if there is no such step."""
+    from sb3_continuing.checkpoint import checkpoint_step, list_checkpoints, verify_checkpoint
+
+    found: list[dict[int, tuple[Path, str]]] = []
+    for point in points:
+        steps = {}
+        for path in list_checkpoints(point.folder / "checkpoints"):
+            try:
+                record = verify_checkpoint(path).get("extra", {}).get("population", {})
+            except ValueError:  # damaged: the run's next one down is used
+                continue
+            step = checkpoint_step(path)
+            if step is not None and isinstance(record, dict) and "id" in record:
+                steps[step] = (path, str(record["id"]))
+        found.append(steps)
+    for step in sorted(set.intersection(*(set(f) for f in found)), reverse=True):
+        if len({f[step][1] for f in found}) == 1:
+            return [f[step][0] for f in found]
+    return None
 
 
 # ------------------------------------------------------------------------------ trials
@@ -161,9 +207,15 @@ def _ask(spec: Any, exp: Experiment, study: optuna.Study) -> Point | None:
     config = exp.run_config(setting, seed)
     wanted = bool(trial.user_attrs.get("resume"))
     resumable = resume_folder(folder, config, wanted, lock_timeout=2.0 * (spec.grace_period or 60))
-    # a point with a checkpoint to resume runs alone (sweep.run_point resumes it)
-    key = None if resumable is not None else population_key(config)
-    return Point(trial, setting, seed, config, folder, key, heartbeat)
+    if resumable is None:
+        return Point(trial, setting, seed, config, folder, population_key(config), heartbeat)
+    # a point with a checkpoint to resume: with the rest of its population where they all are
+    # here (train_population), else alone (sweep.run_point resumes it)
+    saved = _population_of(folder)
+    if saved is None:
+        return Point(trial, setting, seed, config, folder, None, heartbeat)
+    key = f"resume:{saved['id']}"
+    return Point(trial, setting, seed, config, folder, key, heartbeat, tuple(saved["members"]))
 
 
 def settle(
@@ -359,29 +411,44 @@ def train_population(
     from stable_baselines3.common.logger import configure
 
     from sb3_continuing.checkpoint import _lock_directory, _unlock_directory, write_checkpoint
+    from sb3_continuing.resume import PENDING, load_checkpoint, open_logger
     from sb3_continuing.train import LOG_FORMATS_QUIET, _make_env, write_run_files
 
     configs = [p.config for p in points]
     first = configs[0]
-    shared, per_agent = _population_kwargs(configs)
-    probe = _make_env(first)
-    policy = policy_for_space(first.policy, probe.observation_space)
-    probe.close()
-    for config in configs:
-        config.policy = policy
-    try:
-        population = _SweptPopulation(
-            policy,
-            lambda: _make_env(first),
-            seeds=[int(c.seed) for c in configs],  # type: ignore[arg-type]
-            per_agent=per_agent,
-            **shared,
-        )
-    except ValueError as exc:  # e.g. layer norm: the networks cannot be stacked
-        raise NotStackable(str(exc)) from exc
+    resumed = None
+    if points[0].members:  # the population that wrote these checkpoints, as it was
+        checkpoints = _common_checkpoints(points)
+        if checkpoints is None:
+            raise NotStackable("no checkpoint step that every agent of the population has")
+        agents = [
+            load_checkpoint(path, _make_env(c))
+            for path, c in zip(checkpoints, configs, strict=True)
+        ]
+        states = [PENDING.pop(a)["manifest"]["extra"]["population"] for a in agents]
+        population = _SweptPopulation.from_agents(agents, states)  # type: ignore[arg-type]
+        resumed = population.num_timesteps
+    else:
+        shared, per_agent = _population_kwargs(configs)
+        probe = _make_env(first)
+        policy = policy_for_space(first.policy, probe.observation_space)
+        probe.close()
+        for config in configs:
+            config.policy = policy
+        try:
+            population = _SweptPopulation(
+                policy,
+                lambda: _make_env(first),
+                seeds=[int(c.seed) for c in configs],  # type: ignore[arg-type]
+                per_agent=per_agent,
+                **shared,
+            )
+        except ValueError as exc:  # e.g. layer norm: the networks cannot be stacked
+            raise NotStackable(str(exc)) from exc
     leases = _Leases(storage, points, heartbeat_interval)
     locked: list[Path] = []
     saved = [-1]
+    record = {"id": uuid.uuid4().hex, "members": [str(p.folder) for p in points]}
 
     def save_all() -> None:
         step = population.num_timesteps
@@ -393,7 +460,12 @@ def train_population(
                 agent,
                 point.folder / "checkpoints",
                 keep=KEEP_CHECKPOINTS,
-                extra={"interval_steps": interval_steps or None, "keep": KEEP_CHECKPOINTS},
+                extra={
+                    "interval_steps": interval_steps or None,
+                    "keep": KEEP_CHECKPOINTS,
+                    # what a rerun needs to rebuild this population exactly (from_agents)
+                    "population": {**record, **population.checkpoint_state(k)},
+                },
             )
         saved[0] = step
 
@@ -412,19 +484,26 @@ def train_population(
 
         try:
             for point, agent in zip(points, population.agents, strict=True):
-                if point.folder.exists():
-                    import shutil
+                if resumed is not None:  # its logs go on below the checkpoint's step
+                    agent.set_logger(open_logger(point.folder, LOG_FORMATS_QUIET, resumed))
+                else:
+                    if point.folder.exists():
+                        import shutil
 
-                    shutil.rmtree(point.folder)
-                point.folder.mkdir(parents=True)
-                agent.set_logger(configure(str(point.folder), list(LOG_FORMATS_QUIET)))
-                write_run_files(point.config, point.folder, agent)
-                (point.folder / "checkpoints").mkdir()
+                        shutil.rmtree(point.folder)
+                    point.folder.mkdir(parents=True)
+                    agent.set_logger(configure(str(point.folder), list(LOG_FORMATS_QUIET)))
+                    write_run_files(point.config, point.folder, agent)
+                    (point.folder / "checkpoints").mkdir()
                 _lock_directory(point.folder / "checkpoints")
                 locked.append(point.folder / "checkpoints")
-            saved[0] = 0
+            saved[0] = resumed or 0
             population.hook = hook
-            population.learn(first.n_timesteps)
+            if resumed is not None:
+                _say(f"population of {len(points)} resumed from step {resumed}")
+                population.learn(first.n_timesteps - resumed, reset_num_timesteps=False)
+            else:
+                population.learn(first.n_timesteps)
             population.hook = None
             leases.check(force=True)  # before the final checkpoints and model.zip
             save_all()

@@ -418,3 +418,48 @@ def test_a_network_reset_reaches_the_stacked_networks_and_clears_the_agents_adam
         population.learn(1, reset_num_timesteps=False)
         drawn = [float(a.target_entropy) for a in population.agents]
         assert population.settings.target_entropy.view(-1).tolist() == pytest.approx(drawn)
+
+
+@pytest.mark.parametrize(
+    "per_agent",
+    [None, dict(learning_rate=[1e-3, 3e-4])],  # one fused Adam; per-agent Adam step sizes
+    ids=["shared", "per-agent-rates"],
+)
+def test_a_population_rebuilt_from_its_agents_checkpoints_goes_on_bit_for_bit(
+    per_agent: dict[str, list[Any]] | None, tmp_path: Path
+) -> None:
+    from sb3_continuing.checkpoint import write_checkpoint
+    from sb3_continuing.resume import PENDING, load_checkpoint
+
+    keywords = {**SMALL, "buffer_size": 60, "policy_delay": 2}  # the buffer wraps by step 100
+    a = ContinuingSACPopulation("MlpPolicy", ENV, seeds=[0, 1], per_agent=per_agent, **keywords)
+    a.learn(101)  # an odd number of updates: the next one is a delayed actor step
+    for k in range(2):
+        extra = {"population": a.checkpoint_state(k)}
+        write_checkpoint(a.agent(k), tmp_path / str(k), extra=extra)
+    a.learn(40, reset_num_timesteps=False)
+
+    agents = [load_checkpoint(tmp_path / str(k)) for k in range(2)]
+    states = [PENDING[agent]["manifest"]["extra"]["population"] for agent in agents]
+    b = ContinuingSACPopulation.from_agents(agents, states)  # type: ignore[arg-type]
+    assert b.num_timesteps == 101
+    b.learn(40, reset_num_timesteps=False)
+    for k in range(2):
+        expected, got = _params(a.agent(k)), _params(b.agent(k))
+        assert set(expected) == set(got)
+        for key, value in expected.items():
+            assert th.equal(got[key], value), key
+        assert a.agents[k].r_bar == b.agents[k].r_bar
+    for x, y in zip(
+        a.replay_buffer.gather(th.arange(60).expand(2, 60)),
+        b.replay_buffer.gather(th.arange(60).expand(2, 60)),
+        strict=True,
+    ):
+        assert th.equal(x, y)
+
+
+def test_from_agents_refuses_agents_of_another_population() -> None:
+    a = ContinuingSACPopulation("MlpPolicy", ENV, seeds=[0, 1], **SMALL)
+    states = [a.checkpoint_state(1), a.checkpoint_state(0)]
+    with pytest.raises(ValueError, match="agent 0's checkpoint is not agent 0 of this population"):
+        ContinuingSACPopulation.from_agents(a.agents, states)

@@ -15,8 +15,10 @@ from typing import Any
 import optuna
 import pandas as pd
 import pytest
+import torch as th
 import yaml
 
+from sb3_continuing import ContinuingSAC
 from sb3_continuing.checkpoint import (
     CheckpointWarning,
     checkpoint_step,
@@ -258,12 +260,12 @@ def test_a_stopped_population_sweep_resumes_every_agent(how: str, tmp_path: Path
     assert len(set(stopped_at.values())) == 1, stopped_at  # the population's agents go in step
     assert all(200 <= s < 1500 for s in stopped_at.values()), stopped_at  # type: ignore[operator]
     before = {f: pd.read_csv(f / "progress.csv") for f in folders}
-    # a damaged newest checkpoint of one agent: that agent resumes from the one before
+    # a damaged newest checkpoint of one agent: the population resumes from the one before
     damaged = list_checkpoints(folders[0] / "checkpoints")
     assert [checkpoint_step(p) for p in damaged][-1] == stopped_at[folders[0]]
     with (damaged[-1] / "replay_buffer.pkl").open("r+b") as f:
         f.truncate(100)
-    stopped_at[folders[0]] = checkpoint_step(damaged[-2])
+    stopped_at = {f: checkpoint_step(damaged[-2]) for f in folders}
     spec = SweepSpec(
         experiment=str(exp),
         budget="paper",
@@ -294,6 +296,19 @@ def test_a_stopped_population_sweep_resumes_every_agent(how: str, tmp_path: Path
         pd.testing.assert_frame_equal(progress.iloc[: len(kept)], kept)
         assert checkpoint_step(latest_checkpoint(folder / "checkpoints")) == 1500
         assert (folder / "model.zip").exists()
+
+    # rejoined as the same population: every agent ends bit for bit as without the stop
+    whole = tmp_path / "whole"
+    run_sweep(_spec(exp, whole, 4, poll_s=0.5))
+    for folder in folders:
+        twin = whole / "runs" / folder.relative_to(log_dir)
+        resumed, uninterrupted = (ContinuingSAC.load(f / "model.zip") for f in (folder, twin))
+        expected = uninterrupted.policy.state_dict()
+        for key, value in resumed.policy.state_dict().items():
+            assert th.equal(value, expected[key]), (folder.name, key)
+        columns = ["continuing/avg_reward", "train/critic_loss", "train/actor_loss"]
+        rows = [pd.read_csv(f / "progress.csv")[columns] for f in (folder, twin)]
+        pd.testing.assert_frame_equal(*rows)
 
 
 def test_agents_per_process_is_checked_in_one_line(capsys: pytest.CaptureFixture) -> None:
