@@ -16,7 +16,10 @@ All runs use the same settings (MlpPolicy 256×256, batch 256, one update per st
   FLOPs of one agent's update, and ``floor_fraction``: agent-updates per second at K = 8
   divided by what that product speed allows for the update's FLOPs.
 
-The last line is ``aggregate_speedup=<agent-steps/s at K=8 ÷ baseline>``. With
+With ``--threads`` above 1 on the CPU it also runs ``--threads`` one-thread populations of
+K = 8 side by side (a sweep's ``--n-jobs 2 --agents-per-process 8``), their agent-steps per
+second added up. The last line is ``aggregate_speedup=<agent-steps/s at K=8 per process, the
+better of the two arrangements, ÷ baseline>``, as the baseline is the better SB3 arrangement. With
 ``--device cuda`` the population, SB3's SAC and the matrix product run on the GPU (named in
 the first line; the update timings wait for the GPU), e.g. ``--agents 1 8 16 32 64``.
 """
@@ -144,11 +147,37 @@ def sb3_processes(args: argparse.Namespace, n: int, threads: int) -> float:
     return float(sum(rates))
 
 
-def bench_population(args: argparse.Namespace, k: int) -> dict[str, float]:
+def population_processes(args: argparse.Namespace, k: int, n: int) -> float:
+    """Agent-steps per second of ``n`` one-thread populations of ``k`` side by side, added up
+    (a sweep's ``--n-jobs n --agents-per-process k``)."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    command = [sys.executable, os.path.abspath(__file__), "--env", args.env]
+    command += ["--steps", str(args.steps), "--warmup", str(args.warmup)]
+    command += ["--learning-starts", str(args.learning_starts), "--device", args.device]
+    workers = [
+        subprocess.Popen(
+            [*command, "--population-worker", str(k), "--seed", str(seed)],
+            env=env,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        for seed in range(n)
+    ]
+    rates = []
+    for worker in workers:
+        out, _ = worker.communicate()
+        if worker.returncode != 0:
+            raise RuntimeError(f"population worker failed with exit code {worker.returncode}")
+        rates.append(float(json.loads(out.strip().splitlines()[-1])["agent_steps"]))
+    return float(sum(rates))
+
+
+def bench_population(args: argparse.Namespace, k: int, seed: int = 0) -> dict[str, float]:
     """Agent-steps per second (collection and update) and agent-updates per second (update
     alone) of a population of ``k``."""
+    seeds = list(range(seed * k, (seed + 1) * k))
     population = ContinuingSACPopulation(
-        "MlpPolicy", args.env, seeds=list(range(k)), log_interval_steps=10**9, **SETTINGS
+        "MlpPolicy", args.env, seeds=seeds, log_interval_steps=10**9, **SETTINGS
     )
     population.learn(SETTINGS["learning_starts"] + args.warmup)
     start = time.perf_counter()
@@ -178,6 +207,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--device", default="cpu", choices=["cpu", "cuda"], help="where the networks train"
     )
     parser.add_argument("--sb3-worker", type=positive_int, default=None, help=argparse.SUPPRESS)
+    parser.add_argument(
+        "--population-worker", type=positive_int, default=None, help=argparse.SUPPRESS
+    )
     args = parser.parse_args(argv)
     check_tasks(parser, [args.env])
     if args.device == "cuda" and not th.cuda.is_available():
@@ -193,6 +225,11 @@ def main(argv: list[str] | None = None) -> float:
         rate = sb3_worker(args.env, args.sb3_steps, args.warmup, args.sb3_worker, args.seed)
         print(json.dumps({"steps_per_s": rate}))
         return rate
+    if args.population_worker is not None:
+        th.set_num_threads(1)
+        result = bench_population(args, args.population_worker, seed=args.seed)
+        print(json.dumps(result))
+        return result["agent_steps"]
     gflops = matmul_gflops(args.threads, device=args.device)
     env = make_env(args.env)
     obs_dim = int(np.prod(env.observation_space.shape))  # type: ignore[arg-type]
@@ -228,14 +265,23 @@ def main(argv: list[str] | None = None) -> float:
             f"{r['ms']:.1f} |",
             flush=True,
         )
+    reference = 8 if 8 in results else max(results)
+    best = results[reference]["agent_steps"]
+    if args.threads > 1 and args.device == "cpu":  # as for SB3: the better arrangement counts
+        spread = population_processes(args, reference, args.threads)
+        print(
+            f"| population K={reference}, {args.threads} processes x 1 thread "
+            f"({args.threads * reference} agents) | {spread:.1f} | | |",
+            flush=True,
+        )
+        best = max(best, spread)
     print(f"baseline={baseline:.1f} agent-steps/s (the better SB3 arrangement)")
     print(
         "agent-steps/s ÷ baseline: "
         + ", ".join(f"K={k} {r['agent_steps'] / baseline:.2f}" for k, r in results.items())
     )
-    reference = 8 if 8 in results else max(results)
     print(f"floor_fraction={results[reference]['agent_updates'] / floor:.3f}")
-    speedup = results[reference]["agent_steps"] / baseline
+    speedup = best / baseline
     print(f"aggregate_speedup={speedup:.3f}")
     return speedup
 

@@ -59,6 +59,29 @@ def test_population_prints_a_row_per_k_and_aggregate_speedup_last(capsys) -> Non
     assert k2_rate / baseline == pytest.approx(result, rel=rel)
 
 
+def test_population_on_two_threads_counts_the_better_arrangement_of_each(capsys) -> None:
+    argv = ["--agents", "1", "--steps", "2", "--sb3-steps", "2", "--warmup", "1"]
+    result = _load("population").main([*argv, "--learning-starts", "5", "--threads", "2"])
+    lines = capsys.readouterr().out.strip().splitlines()
+    rows = {
+        line.split("|")[1].strip(): float(line.split("|")[2])
+        for line in lines
+        if line.startswith("| ") and line.split("|")[2].strip().replace(".", "").isdigit()
+    }
+    assert list(rows) == [
+        "SB3 SAC, 1 process x 2 threads",
+        "SB3 SAC, 2 processes x 1 thread",
+        "population K=1",
+        "population K=1, 2 processes x 1 thread (2 agents)",
+    ]
+    baseline = float(re.match(r"baseline=(\S+)", lines[-4]).group(1))  # type: ignore[union-attr]
+    assert baseline == max(
+        rows["SB3 SAC, 1 process x 2 threads"], rows["SB3 SAC, 2 processes x 1 thread"]
+    )
+    best = max(rows["population K=1"], rows["population K=1, 2 processes x 1 thread (2 agents)"])
+    assert best / baseline == pytest.approx(result, rel=0.02)  # printed figures are rounded
+
+
 @pytest.mark.skipif(th.cuda.is_available(), reason="this machine has a CUDA device")
 def test_population_refuses_cuda_without_a_gpu_in_one_line(capsys) -> None:
     with pytest.raises(SystemExit) as exc:
