@@ -11,6 +11,11 @@ replay buffer). Prints a table (median wall-clock steps/s of each, their ratio, 
 each turn, the ratio of process CPU time, which other processes on a shared machine do not
 inflate; threads, torch version, CPU) and, last, ``speedup_min=<the smaller wall-clock ratio
 over the tasks>``.
+
+With SBX (the JAX Stable-Baselines, ``pip install -e .[bench]``) installed, its SAC is timed
+in the same turns with the same settings (A B C A B C) and added as a third column, with its
+ratio to SB3's SAC: the peer a speed-minded user would pick instead. JAX runs on the CPU with
+XLA's own threads (``--threads`` sets torch's only).
 """
 
 from __future__ import annotations
@@ -76,13 +81,25 @@ def time_learn(model: BaseAlgorithm, steps: int) -> tuple[float, float]:
     return time.perf_counter() - start, time.process_time() - start_cpu
 
 
+def sbx_sac() -> type[BaseAlgorithm] | None:
+    """SBX's SAC where SBX is installed (the ``bench`` extra), else None."""
+    try:
+        from sbx import SAC as SBXSAC
+    except ImportError:
+        return None
+    return SBXSAC
+
+
 def bench_env(env_id: str, args: argparse.Namespace) -> dict[str, Any]:
-    """Steps per second of SAC and ContinuingSAC on ``env_id``, timed A B A B."""
+    """Steps per second of SAC, ContinuingSAC (and SBX's SAC) on ``env_id``, timed in turns."""
     kwargs = hyperparameters(args)
     models: dict[str, BaseAlgorithm] = {
         "SAC": SAC("MlpPolicy", make_env(env_id), **kwargs),
         "ContinuingSAC": ContinuingSAC("MlpPolicy", make_env(env_id), **kwargs),
     }
+    sbx = None if args.no_sbx else sbx_sac()
+    if sbx is not None:
+        models["SBX"] = sbx("MlpPolicy", make_env(env_id), **{**kwargs, "device": "cpu"})
     for model in models.values():  # warm-up: collection, the first updates, allocations
         model.learn(args.learning_starts + args.warmup)
     rates: dict[str, list[float]] = {name: [] for name in models}
@@ -95,6 +112,7 @@ def bench_env(env_id: str, args: argparse.Namespace) -> dict[str, Any]:
     sac, cont = (float(np.median(rates[n])) for n in ("SAC", "ContinuingSAC"))
     sac_cpu, cont_cpu = (float(np.median(cpu_rates[n])) for n in ("SAC", "ContinuingSAC"))
     pair_ratios = [c / s for s, c in zip(rates["SAC"], rates["ContinuingSAC"], strict=True)]
+    sbx_rate = float(np.median(rates["SBX"])) if "SBX" in rates else None
     return dict(
         env=env_id,
         sac=sac,
@@ -103,6 +121,8 @@ def bench_env(env_id: str, args: argparse.Namespace) -> dict[str, Any]:
         cpu_ratio=cont_cpu / sac_cpu,
         pair_ratios=pair_ratios,
         rates=rates,
+        sbx=sbx_rate,
+        sbx_ratio=None if sbx_rate is None else sbx_rate / sac,
     )
 
 
@@ -122,6 +142,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--envs", nargs="+", default=list(DEFAULT_ENVS))
+    parser.add_argument("--no-sbx", action="store_true", help="leave SBX's SAC out")
     args = parser.parse_args(argv)
     check_tasks(parser, args.envs)
     for name in ("steps", "repeats", "threads"):
@@ -143,16 +164,21 @@ def main(argv: list[str] | None = None) -> float:
         f"({device}) | cores {os.cpu_count()} | {args.repeats}x{args.steps} timed steps, "
         f"A B alternated after {args.learning_starts}+{args.warmup} warm-up steps"
     )
+    with_sbx = any(r["sbx"] is not None for r in results)
+    sbx_head = " SBX SAC steps/s | SBX ratio |" if with_sbx else ""
     print(
         f"| {'task':28s} | SAC steps/s | ContinuingSAC steps/s | ratio | ratio per turn "
-        "| ratio of CPU time |"
+        f"| ratio of CPU time |{sbx_head}"
     )
-    print(f"| {'-' * 28} | ---: | ---: | ---: | --- | ---: |")
+    print(
+        f"| {'-' * 28} | ---: | ---: | ---: | --- | ---: |" + (" ---: | ---: |" if with_sbx else "")
+    )
     for r in results:
         turns = ", ".join(f"{x:.2f}" for x in r["pair_ratios"])
+        sbx_cells = f" {r['sbx']:.1f} | {r['sbx_ratio']:.2f} |" if with_sbx else ""
         print(
             f"| {r['env']:28s} | {r['sac']:.1f} | {r['continuing']:.1f} | {r['ratio']:.2f} "
-            f"| {turns} | {r['cpu_ratio']:.2f} |"
+            f"| {turns} | {r['cpu_ratio']:.2f} |{sbx_cells}"
         )
     speedup_min = min(r["ratio"] for r in results)
     print(f"speedup_min={speedup_min:.3f}")

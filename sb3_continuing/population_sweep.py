@@ -218,6 +218,25 @@ def _ask(spec: Any, exp: Experiment, study: optuna.Study) -> Point | None:
     return Point(trial, setting, seed, config, folder, key, heartbeat, tuple(saved["members"]))
 
 
+def next_population(study: optuna.Study, pool: list[Point], k: int) -> list[Point]:
+    """Take the next population out of ``pool`` (:func:`take_population`) and give every other
+    held point back to the queue (:func:`release`): another worker can train it meanwhile,
+    where before it waited for this worker's population to end. ``pool`` is left empty."""
+    group = take_population(pool, k)
+    for point in pool:
+        if point not in group:
+            release(study, point)
+    pool.clear()
+    return group
+
+
+def release(study: optuna.Study, point: Point) -> None:
+    """Give a held point back to the queue, unstarted: its trial is ``WAITING`` again (its
+    setting and seed stay; no failed trial is left), for this or another worker to ask."""
+    point.stop_beating()
+    study._storage.set_trial_state_values(point.trial._trial_id, TrialState.WAITING)
+
+
 def settle(
     study: optuna.Study,
     point: Point,
@@ -617,9 +636,7 @@ def work_population(spec: Any, progress: Any = None) -> GridStatus:
                     pool.append(point)
                 status = grid_status(study, n_points)
             if pool:
-                group = take_population(pool, k)
-                for point in group:
-                    pool.remove(point)
+                group = next_population(study, pool, k)
                 outcomes = run_group(spec, exp, study, group)
                 if "lost" in outcomes:
                     print(
@@ -646,4 +663,11 @@ def _say(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
 
 
-__all__ = ["population_key", "take_population", "train_population", "work_population"]
+__all__ = [
+    "next_population",
+    "population_key",
+    "release",
+    "take_population",
+    "train_population",
+    "work_population",
+]

@@ -173,3 +173,16 @@ def test_update_costs_prints_each_measurement(capsys) -> None:
     assert set(result["collect"]) == {"SAC", "ContinuingSAC"}
     assert all(us > 0 for us in result["mode"])
     assert "mode switch: SB3's set_training_mode" in out
+
+
+def test_speed_adds_sbx_as_a_third_column_where_it_is_installed(capsys) -> None:
+    pytest.importorskip("sbx")  # the optional `bench` extra
+    speed = _load("speed")
+    argv = ["--steps", "4", "--repeats", "1", "--warmup", "1", "--learning-starts", "3"]
+    speed.main([*argv, "--buffer-size", "500", "--envs", "ContinuingReacher-noreset"])
+    lines = capsys.readouterr().out.strip().splitlines()
+    header = next(line for line in lines if line.startswith("| task"))
+    assert header.rstrip().endswith("| SBX SAC steps/s | SBX ratio |")
+    cells = next(line for line in lines if line.startswith("| Continuing")).split("|")
+    sac, sbx, ratio = float(cells[2]), float(cells[7]), float(cells[8])
+    assert sbx / sac == pytest.approx(ratio, abs=0.01 + 0.05 * sbx / sac)  # printed rounded

@@ -320,3 +320,56 @@ def test_agents_per_process_is_checked_in_one_line(capsys: pytest.CaptureFixture
     assert err == [
         "python -m sb3_continuing.sweep: error: --agents-per-process must be >= 1, got 0"
     ]
+
+
+def test_held_points_that_do_not_fit_the_population_go_back_to_the_queue(tmp_path: Path) -> None:
+    from sb3_continuing.population_sweep import _ask, next_population
+    from sb3_continuing.sweep import create_sweep_study, open_study
+
+    exp_file = _experiment(tmp_path / "e.yml", [SETTINGS[0], SETTINGS[2]], seeds=2, steps=200)
+    spec = _spec(exp_file, tmp_path, 2)
+    exp = load_sweep_experiment(spec)
+    create_sweep_study(spec, exp)
+    study = open_study(spec, exp)
+    pool = [_ask(spec, exp, study) for _ in range(4)]  # a worker that holds every point
+    assert all(p is not None for p in pool)
+    first = pool[0].setting  # type: ignore[union-attr]
+    group = next_population(study, pool, 2)  # type: ignore[arg-type]
+    assert [p.setting for p in group] == [first, first]
+    assert pool == []
+    states = {(t.params["setting"], t.params["seed"]): t.state for t in study.trials}
+    running, waiting = optuna.trial.TrialState.RUNNING, optuna.trial.TrialState.WAITING
+    other = "resets" if first == "plain" else "plain"
+    assert states == {
+        (first, 0): running,
+        (first, 1): running,
+        (other, 0): waiting,  # unstarted, for any worker; no failed trial left behind
+        (other, 1): waiting,
+    }
+    again = [_ask(spec, exp, study) for _ in range(2)]  # asked again: the same two trials
+    assert sorted((p.setting, p.seed) for p in again) == [(other, 0), (other, 1)]  # type: ignore[union-attr]
+    assert len(study.trials) == 4
+    for p in [*group, *again]:
+        p.stop_beating()  # type: ignore[union-attr]
+
+
+def test_two_workers_finish_two_kinds_of_point_in_populations_of_one_kind(
+    tmp_path: Path,
+) -> None:
+    from sb3_continuing.checkpoint import verify_checkpoint
+
+    exp = _experiment(tmp_path / "e.yml", [SETTINGS[0], SETTINGS[2]], seeds=2, steps=600)
+    spec = _spec(exp, tmp_path, 2, poll_s=0.5)
+    assert run_sweep(spec, n_jobs=2).done
+    study = optuna.load_study(study_name=spec.study_name, storage=spec.storage)
+    # no failed trial and no second trial of a point from giving points back (a duplicate
+    # that two workers' asks raced to is told pruned and `skipped`, as without populations)
+    trials = [t for t in study.trials if "skipped" not in t.user_attrs]
+    assert len(trials) == 4
+    assert all(t.state == optuna.trial.TrialState.COMPLETE for t in trials)
+    for t in trials:
+        folder = Path(t.user_attrs["run_dir"])
+        manifest = verify_checkpoint(latest_checkpoint(folder / "checkpoints"))
+        record = manifest["extra"].get("population")  # none: the point ran alone (a race)
+        if record is not None:
+            assert {Path(m).parent.name for m in record["members"]} == {t.params["setting"]}
