@@ -159,10 +159,11 @@ def main(argv: list[str] | None = None) -> float:
         th.set_num_threads(args.threads)
     results = [bench_env(env_id, args) for env_id in args.envs]
     device = th.cuda.get_device_name() if args.device == "cuda" else cpu_model()
+    turns = "A B C" if any(r["sbx"] is not None for r in results) else "A B"
     print(
         f"torch {th.__version__} | threads {th.get_num_threads()} | device {args.device} "
         f"({device}) | cores {os.cpu_count()} | {args.repeats}x{args.steps} timed steps, "
-        f"A B alternated after {args.learning_starts}+{args.warmup} warm-up steps"
+        f"{turns} alternated after {args.learning_starts}+{args.warmup} warm-up steps"
     )
     with_sbx = any(r["sbx"] is not None for r in results)
     sbx_head = " SBX SAC steps/s | SBX ratio |" if with_sbx else ""
