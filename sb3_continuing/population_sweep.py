@@ -182,35 +182,52 @@ def _common_checkpoints(points: list[Point]) -> list[Path] | None:
 
 # ------------------------------------------------------------------------------ trials
 def _ask(spec: Any, exp: Experiment, study: optuna.Study) -> Point | None:
-    """Ask the study for the next point; None when it is one that another trial holds (that
-    trial is told pruned with ``skipped``, as :func:`sb3_continuing.sweep.run_point` does)."""
+    """Ask the study for the next grid point of a sweep; None when it is one that another trial
+    holds (that trial is told pruned with ``skipped``, as :func:`sb3_continuing.sweep.run_point`
+    does)."""
     from sb3_continuing.sweep import point_of, run_dir_of
 
+    def point(trial: optuna.Trial) -> tuple[str, int, Path, RunConfig] | None:
+        setting = str(trial.suggest_categorical("setting", [s.name for s in exp.settings]))
+        seed = int(trial.suggest_categorical("seed", list(exp.seeds)))
+        for other in study.get_trials(deepcopy=False):
+            if other.number == trial.number or point_of(other) != (setting, seed):
+                continue
+            if other.state == TrialState.COMPLETE or (
+                other.state == TrialState.RUNNING and other.number < trial.number
+            ):
+                trial.set_user_attr("skipped", f"grid point taken by trial {other.number}")
+                return None
+        return setting, seed, run_dir_of(spec.log_dir, setting, seed), exp.run_config(setting, seed)
+
+    return ask_point(spec, study, point)
+
+
+def ask_point(
+    spec: Any,
+    study: optuna.Study,
+    point: Callable[[optuna.Trial], tuple[str, int, Path, RunConfig] | None],
+) -> Point | None:
+    """Ask the study for a trial and make it a held :class:`Point` (beating): ``point(trial)``
+    suggests its values and gives ``(label, seed, run folder, config)``, or None for a trial
+    to skip (told pruned)."""
     with warnings.catch_warnings():  # "Heartbeat ... supposed to be used with Study.optimize"
         warnings.simplefilter("ignore", UserWarning)
         trial = study.ask()
     trial.set_user_attr("hostname", socket.gethostname())
     heartbeat = _Heartbeat(study._storage, trial._trial_id, spec.heartbeat_interval).__enter__()
-    setting = str(trial.suggest_categorical("setting", [s.name for s in exp.settings]))
-    seed = int(trial.suggest_categorical("seed", list(exp.seeds)))
-    for other in study.get_trials(deepcopy=False):
-        if other.number == trial.number or point_of(other) != (setting, seed):
-            continue
-        if other.state == TrialState.COMPLETE or (
-            other.state == TrialState.RUNNING and other.number < trial.number
-        ):
-            trial.set_user_attr("skipped", f"grid point taken by trial {other.number}")
-            study.tell(trial, state=TrialState.PRUNED)
-            heartbeat.__exit__(None, None, None)
-            return None
-    folder = run_dir_of(spec.log_dir, setting, seed)
-    config = exp.run_config(setting, seed)
+    made = point(trial)
+    if made is None:
+        study.tell(trial, state=TrialState.PRUNED)
+        heartbeat.__exit__(None, None, None)
+        return None
+    setting, seed, folder, config = made
     wanted = bool(trial.user_attrs.get("resume"))
     resumable = resume_folder(folder, config, wanted, lock_timeout=2.0 * (spec.grace_period or 60))
     if resumable is None:
         return Point(trial, setting, seed, config, folder, population_key(config), heartbeat)
     # a point with a checkpoint to resume: with the rest of its population where they all are
-    # here (train_population), else alone (sweep.run_point resumes it)
+    # here (train_population), else alone (its objective resumes it)
     saved = _population_of(folder)
     if saved is None:
         return Point(trial, setting, seed, config, folder, None, heartbeat)
@@ -540,11 +557,14 @@ def train_population(
     return population.online_average_rewards()
 
 
-def _run_alone(spec: Any, exp: Experiment, study: optuna.Study, point: Point) -> str:
-    """Run one point as :func:`sb3_continuing.sweep.run_point` does (resuming its checkpoint
-    when its trial asks to), under its lease."""
-    from sb3_continuing.sweep import run_point
-
+def run_alone(
+    spec: Any,
+    study: optuna.Study,
+    point: Point,
+    objective: Callable[[optuna.Trial, list[Any]], float],
+) -> str:
+    """Run one point with its objective (which resumes its checkpoint when the trial asks to),
+    under its lease; its outcome."""
     lease = []
     if spec.heartbeat_interval is not None:
         lease.append(
@@ -553,7 +573,7 @@ def _run_alone(spec: Any, exp: Experiment, study: optuna.Study, point: Point) ->
             )
         )
     try:
-        value = run_point(spec, exp, point.trial, lease)
+        value = objective(point.trial, lease)
     except Exception as exc:  # every way it ends is told to the study
         return settle(study, point, spec.max_retries, error=exc)
     except KeyboardInterrupt as exc:
@@ -561,16 +581,12 @@ def _run_alone(spec: Any, exp: Experiment, study: optuna.Study, point: Point) ->
     return settle(study, point, spec.max_retries, value=value)
 
 
-def run_group(spec: Any, exp: Experiment, study: optuna.Study, group: list[Point]) -> list[str]:
+def run_group(spec: Any, points: PointSource, study: optuna.Study, group: list[Point]) -> list[str]:
     """Run a group of points (one population, or one point alone); each point's outcome."""
-    from sb3_continuing.sweep import run_dir_of
-
     if len(group) == 1:
-        return [_run_alone(spec, exp, study, group[0])]
+        return [run_alone(spec, study, group[0], points.objective)]
     for point in group:
-        point.trial.set_user_attr(
-            "run_dir", str(run_dir_of(spec.log_dir, point.setting, point.seed))
-        )
+        point.trial.set_user_attr("run_dir", str(point.folder))
     try:
         values = train_population(
             group, study._storage, spec.heartbeat_interval, spec.checkpoint_interval_steps
@@ -581,29 +597,70 @@ def run_group(spec: Any, exp: Experiment, study: optuna.Study, group: list[Point
             if "interrupted" in outcomes:  # a signal stopped the last one: stop here too
                 outcomes.append(settle(study, p, spec.max_retries, error=TrialInterrupted("held")))
             else:
-                outcomes.append(_run_alone(spec, exp, study, p))
+                outcomes.append(run_alone(spec, study, p, points.objective))
         return outcomes
     except (Exception, KeyboardInterrupt) as exc:
         return [settle(study, p, spec.max_retries, error=exc) for p in group]
     return [settle(study, p, spec.max_retries, value=v) for p, v in zip(group, values, strict=True)]
 
 
+class PointSource:
+    """What a population worker needs of its command (a sweep's grid, a tuning study's grid):
+    how to ask for a point, where the study stands, the objective that runs a point alone.
+
+    :param ask: ``ask(study)``: the next held point, or None (a skipped trial).
+    :param status: ``status(study)``: an object with ``done``, ``waiting``, ``unstarted`` and
+        ``running`` (what :func:`work_population` returns last).
+    :param objective: ``objective(trial, callbacks) -> value`` of one point alone.
+    """
+
+    def __init__(
+        self,
+        ask: Callable[[optuna.Study], Point | None],
+        status: Callable[[optuna.Study], Any],
+        objective: Callable[[optuna.Trial, list[Any]], float],
+    ) -> None:
+        self.ask, self.status, self.objective = ask, status, objective
+
+
+def sweep_points(spec: Any, exp: Experiment) -> PointSource:
+    """A sweep's grid points (setting x seed), as :func:`sb3_continuing.sweep.work` runs them."""
+    from sb3_continuing.sweep import grid_status, run_point
+
+    n_points = len(exp.grid())
+    return PointSource(
+        lambda study: _ask(spec, exp, study),
+        lambda study: grid_status(study, n_points),
+        lambda trial, callbacks: run_point(spec, exp, trial, callbacks),
+    )
+
+
 # ------------------------------------------------------------------------------ the worker
-def work_population(spec: Any, progress: Any = None) -> GridStatus:
+def work_population(
+    spec: Any,
+    progress: Any = None,
+    study: optuna.Study | None = None,
+    points: PointSource | None = None,
+) -> GridStatus:
     """One worker of a sweep with ``--agents-per-process K`` (:func:`sb3_continuing.sweep.work`
     with populations): run points, up to K at a time, until every grid point is complete.
 
-    :param spec: the sweep (:class:`sb3_continuing.sweep.SweepSpec`).
+    :param spec: the sweep (:class:`sb3_continuing.sweep.SweepSpec`), or a tuning study's spec
+        with ``study`` and ``points`` (``tune --sampler grid --agents-per-process K``).
     :param progress: print a line per finished trial.
-    :return: the final :class:`~sb3_continuing.sweep.GridStatus` as this worker saw it.
+    :param study: the study (default: the sweep's).
+    :param points: its points (default: the sweep's grid, :func:`sweep_points`).
+    :return: the final status as this worker saw it (a sweep's
+        :class:`~sb3_continuing.sweep.GridStatus`).
     """
-    from sb3_continuing.sweep import grid_status, load_sweep_experiment, open_study
-
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
-    exp = load_sweep_experiment(spec)
-    study = open_study(spec, exp)
-    n_points = len(exp.grid())
+    if study is None or points is None:
+        from sb3_continuing.sweep import load_sweep_experiment, open_study
+
+        exp = load_sweep_experiment(spec)
+        study = open_study(spec, exp)
+        points = sweep_points(spec, exp)
     k = spec.agents_per_process
     pool: list[Point] = []
     wait = StorageWait(f"worker {os.getpid()} on {socket.gethostname()}")
@@ -616,7 +673,7 @@ def work_population(spec: Any, progress: Any = None) -> GridStatus:
         while True:
             try:
                 optuna.storages.fail_stale_trials(study)
-                status = grid_status(study, n_points)
+                status = points.status(study)
                 poll()
                 wait.ok()
             except storage_errors() as exc:  # the network is down: wait for it, lose nothing
@@ -631,13 +688,13 @@ def work_population(spec: Any, progress: Any = None) -> GridStatus:
                 and len(pool) < 2 * k
                 and (not pool or len(take_population(pool, k)) < k)
             ):
-                point = _ask(spec, exp, study)
+                point = points.ask(study)
                 if point is not None:
                     pool.append(point)
-                status = grid_status(study, n_points)
+                status = points.status(study)
             if pool:
                 group = next_population(study, pool, k)
-                outcomes = run_group(spec, exp, study, group)
+                outcomes = run_group(spec, points, study, group)
                 if "lost" in outcomes:
                     print(
                         f"population of {len(group)} stopped: another worker took a trial over",
@@ -649,7 +706,7 @@ def work_population(spec: Any, progress: Any = None) -> GridStatus:
                         settle(study, point, spec.max_retries, error=TrialInterrupted("held"))
                     pool = []
                     poll()
-                    return grid_status(study, n_points)
+                    return points.status(study)
             elif status.running:
                 time.sleep(spec.poll_s)
             else:

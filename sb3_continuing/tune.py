@@ -144,6 +144,9 @@ class TuneSpec:
     grace_period: int | None = DEFAULT_GRACE_S
     max_retries: int = DEFAULT_MAX_RETRIES
     checkpoint_interval_steps: int = DEFAULT_CHECKPOINT_INTERVAL
+    #: trials trained together as one population (``--sampler grid`` only)
+    agents_per_process: int = 1
+    poll_s: float = 1.0
 
 
 def grid_space(params: Sequence[str]) -> dict[str, list[float]]:
@@ -196,6 +199,78 @@ def chain_of(trial: FrozenTrial) -> int:
     return int(trial.user_attrs.get("chain", trial.number))
 
 
+def trial_run(spec: TuneSpec, trial: optuna.Trial) -> tuple[Any, Path]:
+    """The trial's sampled values as a run: its config (seed ``spec.seed + chain``) and run
+    folder (``trial_<chain>``); a retry keeps its chain's."""
+    values = {
+        p: trial.suggest_float(p, TUNE_PARAMS[p].low, TUNE_PARAMS[p].high, log=True)
+        for p in spec.params
+    }
+    chain = int(trial.user_attrs.get("chain", trial.number))
+    trial.set_user_attr("chain", chain)
+    overrides = {**spec.hyperparams, **sampled_kwargs(values)}
+    config = load_run_config(
+        spec.env,
+        spec.conf_file,
+        spec.algo,
+        preset=spec.preset,
+        hyperparams=overrides,
+        n_timesteps=spec.n_timesteps,
+        seed=spec.seed + chain,
+        extra={"study": spec.study_name, "trial": chain, "tuned": values},
+    )
+    return config, Path(spec.log_dir) / f"trial_{chain}"
+
+
+@dataclass
+class TuneStatus:
+    """Where a tuning study stands, for a population worker (what it asks for next)."""
+
+    done: bool
+    waiting: int
+    unstarted: int
+    running: int
+    interrupted: int
+
+
+def tune_status(study: optuna.Study, n_trials: int) -> TuneStatus:
+    trials = study.get_trials(deepcopy=False)
+    waiting = sum(t.state == TrialState.WAITING for t in trials)
+    chains = len({chain_of(t) for t in trials})
+    return TuneStatus(
+        done=not waiting and chains >= n_trials,  # as work's: what runs is another worker's
+        waiting=waiting,
+        unstarted=max(n_trials - chains, 0),
+        running=sum(t.state == TrialState.RUNNING for t in trials),
+        interrupted=sum(
+            t.state == TrialState.WAITING and t.user_attrs.get("retry_reason") == "interrupted"
+            for t in trials
+        ),
+    )
+
+
+def _work_population(spec: TuneSpec, n_trials: int, progress: Reporter | None) -> bool:
+    """``work`` with ``--agents-per-process K``: the grid's trials that share task and network
+    shape train together as populations (:func:`sb3_continuing.population_sweep.work_population`);
+    a trial that a population cannot train runs alone, with its pruner."""
+    from sb3_continuing.population_sweep import PointSource, ask_point, work_population
+
+    study = _study(spec, create=False)
+
+    def point(trial: optuna.Trial) -> tuple[str, int, Path, Any]:
+        config, folder = trial_run(spec, trial)
+        label = " ".join(f"{k}={v:.3g}" for k, v in trial.params.items())
+        return label, int(config.seed), folder, config
+
+    points = PointSource(
+        lambda s: ask_point(spec, s, point),
+        lambda s: tune_status(s, n_trials),
+        make_objective(spec),
+    )
+    status = work_population(spec, progress, study=study, points=points)
+    return bool(status.interrupted)
+
+
 def make_objective(spec: TuneSpec) -> Any:
     """The study's objective: train one run and return its online average reward.
 
@@ -204,29 +279,12 @@ def make_objective(spec: TuneSpec) -> Any:
     checkpoint."""
 
     def objective(trial: optuna.Trial, callbacks: list[Any]) -> float:
-        values = {
-            p: trial.suggest_float(p, TUNE_PARAMS[p].low, TUNE_PARAMS[p].high, log=True)
-            for p in spec.params
-        }
-        chain = int(trial.user_attrs.get("chain", trial.number))
-        trial.set_user_attr("chain", chain)
-        overrides = {**spec.hyperparams, **sampled_kwargs(values)}
-        config = load_run_config(
-            spec.env,
-            spec.conf_file,
-            spec.algo,
-            preset=spec.preset,
-            hyperparams=overrides,
-            n_timesteps=spec.n_timesteps,
-            seed=spec.seed + chain,
-            extra={"study": spec.study_name, "trial": chain, "tuned": values},
-        )
+        config, folder = trial_run(spec, trial)
 
         def report(step: int, online_average: float) -> bool:
             trial.report(online_average, step)
             return not trial.should_prune()
 
-        folder = Path(spec.log_dir) / f"trial_{chain}"
         result = train_in_folder(trial, spec, config, folder, on_window=report, callbacks=callbacks)
         if result.stopped:
             raise optuna.TrialPruned(f"pruned at step {result.num_timesteps}")
@@ -252,6 +310,8 @@ def work(spec: TuneSpec, n_trials: int, progress: Reporter | None = None) -> boo
     """
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    if spec.agents_per_process > 1:
+        return _work_population(spec, n_trials, progress)
     study = _study(spec, create=False)
     objective = make_objective(spec)
     wait = StorageWait(f"worker {os.getpid()}")
@@ -427,6 +487,15 @@ def build_parser() -> ArgumentParser:
         metavar="N",
         help="checkpoint each trial's run every N steps (0: only on Ctrl-C / SIGTERM)",
     )
+    p.add_argument(
+        "--agents-per-process",
+        dest="agents_per_process",
+        type=int,
+        default=1,
+        metavar="K",
+        help="with --sampler grid: train up to K trials that share task and network shape as "
+        "one population (no pruning inside a population; default 1: one run at a time)",
+    )
     p.add_argument("--verbose", action="store_true", help="tracebacks for errors")
     return p
 
@@ -443,6 +512,13 @@ def spec_from_args(args: Any) -> TuneSpec:
     if args.checkpoint_interval_steps < 0:
         raise ValueError(
             f"--checkpoint-interval-steps must be >= 0, got {args.checkpoint_interval_steps}"
+        )
+    if args.agents_per_process < 1:
+        raise ValueError(f"--agents-per-process must be >= 1, got {args.agents_per_process}")
+    if args.agents_per_process > 1 and args.sampler != "grid":
+        raise ValueError(
+            "--agents-per-process needs --sampler grid (TPE samples each trial from the "
+            "results before it)"
         )
     from wrappers import get_spec
 
@@ -468,6 +544,7 @@ def spec_from_args(args: Any) -> TuneSpec:
         grace_period=args.grace_period,
         max_retries=args.max_retries,
         checkpoint_interval_steps=args.checkpoint_interval_steps,
+        agents_per_process=args.agents_per_process,
     )
 
 

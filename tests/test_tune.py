@@ -9,6 +9,7 @@ import numpy as np
 import optuna
 import pandas as pd
 import pytest
+import yaml
 
 from sb3_continuing.tune import TUNE_PARAMS, TuneSpec, main, run_tuning, sampled_kwargs
 
@@ -115,3 +116,60 @@ def test_a_line_per_finished_trial_and_the_best(
             line,
         ), line
     assert re.search(r"^best trial \d: avg_reward \S+ with \{'r_bar_step_size'", out, re.M)
+
+
+def test_a_grid_study_with_agents_per_process_trains_its_trials_as_one_population(
+    tmp_path: Path,
+) -> None:
+    """The same study and run folders as one trial at a time, the trials trained together."""
+    studies = {}
+    for k in (1, 3):
+        spec = TuneSpec(
+            env="ContinuingReacher-noreset",
+            params=("policy_penalty",),
+            storage=f"sqlite:///{tmp_path / f'k{k}.db'}",
+            study_name=f"pop-{uuid.uuid4().hex[:8]}",
+            sampler="grid",
+            n_trials=3,
+            n_timesteps=300,
+            hyperparams=TINY,
+            log_dir=str(tmp_path / f"k{k}"),
+            checkpoint_interval_steps=100,
+            agents_per_process=k,
+        )
+        run_tuning(spec, n_jobs=1)
+        study = optuna.load_study(study_name=spec.study_name, storage=spec.storage)
+        studies[k] = {t.params["policy_penalty"]: t for t in study.trials}
+    alone, together = studies[1], studies[3]
+    assert sorted(alone) == sorted(together)  # the same three grid values
+    for value, t in together.items():
+        assert t.state == optuna.trial.TrialState.COMPLETE
+        assert sorted(t.user_attrs) == sorted(alone[value].user_attrs)
+        folder = Path(t.user_attrs["run_dir"])
+        assert folder.name == f"trial_{t.user_attrs['chain']}"
+        progress = pd.read_csv(folder / "progress.csv")
+        assert progress["time/total_timesteps"].tolist() == [100, 200, 300]
+        assert t.value == pytest.approx(progress["continuing/avg_reward"].mean())
+        configs = [
+            yaml.safe_load((Path(x.user_attrs["run_dir"]) / "config.yml").read_text())
+            for x in (t, alone[value])
+        ]
+        for config in configs:
+            assert config["extra"].pop("study").startswith("pop-")
+        assert configs[0] == configs[1]  # the same run (seed, λ, ...) as the trial alone
+    first, *others = together.values()
+    for t in others:  # one population: they ran at the same time
+        assert t.datetime_start < first.datetime_complete
+        assert first.datetime_start < t.datetime_complete
+
+
+def test_agents_per_process_needs_the_grid_sampler(capsys: pytest.CaptureFixture) -> None:
+    argv = ["--env", "ContinuingReacher-noreset", "--param", "c_int", "--sampler", "tpe"]
+    assert main([*argv, "--agents-per-process", "4"]) != 0
+    err = capsys.readouterr().err.strip()
+    assert err.endswith(
+        "--agents-per-process needs --sampler grid (TPE samples each trial "
+        "from the results before it)"
+    )
+    assert "\n" not in err
+    assert "Traceback" not in err
