@@ -403,6 +403,39 @@ class ContinuingSACPopulation:
             self._load_buffer(k, agent)
         return self
 
+    def drop_agents(self, indices: Sequence[int]) -> list[ContinuingSAC]:
+        """Stop training agents ``indices`` (a pruned trial): the population goes on with the
+        others, re-stacked without them, so they cost nothing more; may be called between two
+        steps of :meth:`learn`. The others keep their parameters, optimizer states, buffers and
+        generators (their arithmetic from then on is that of the smaller stack).
+
+        :param indices: agents to drop, not all of them.
+        :return: the dropped agents, brought up to date (:meth:`agent`), in ``indices`` order.
+        """
+        drop = set(indices)
+        if not drop <= set(range(self.n_agents)):
+            raise IndexError(f"agents {sorted(drop)} out of range for {self.n_agents} agents")
+        keep = [k for k in range(self.n_agents) if k not in drop]
+        if not keep:
+            raise ValueError("drop_agents would drop every agent; stop learning instead")
+        dropped = [self.agent(k) for k in indices]
+        agents = [self.agent(k) for k in keep]
+        states = []
+        for new, k in enumerate(keep):
+            state = self.checkpoint_state(k)
+            state.update(index=new, seeds=[self.seeds[j] for j in keep])
+            states.append(state)
+        obs = getattr(self, "_obs", None)
+        hook = self.__dict__.get("hook")
+        rebuilt = type(self).from_agents(agents, states)
+        self.__dict__.clear()
+        self.__dict__.update(rebuilt.__dict__)
+        if hook is not None:
+            self.__dict__["hook"] = hook
+        if obs is not None:  # learn() is under way: its current observations, without them
+            self._obs = obs[keep]
+        return dropped
+
     def _load_buffer(self, k: int, agent: ContinuingSAC) -> None:
         """Agent ``k``'s transitions (oldest first in its own buffer, as :meth:`agent` wrote
         them) into its rows of the population's buffer, where the population had them."""

@@ -119,6 +119,11 @@ class Point:
     heartbeat: _Heartbeat
     #: with a checkpoint of a population to rejoin: the run folders of its agents, in order
     members: tuple[str, ...] = ()
+    #: ``report(step, online_average) -> keep_going`` after each logging window (a tuning
+    #: trial's pruner); None: never pruned (a sweep's points)
+    report: Callable[[int, float], bool] | None = None
+    #: told to the study already (a pruned agent, before its population ends)
+    settled: bool = False
 
     def stop_beating(self) -> None:
         self.heartbeat.__exit__(None, None, None)
@@ -273,6 +278,9 @@ def settle(
     """
     from sb3_continuing.cli import one_line
 
+    if point.settled:
+        return "pruned"  # told when its agent was dropped
+    point.settled = True
     point.stop_beating()
     trial = point.trial
     state, message = TrialState.FAIL, ""
@@ -431,9 +439,10 @@ class _Signals:
 
 def train_population(
     points: list[Point], storage: Any, heartbeat_interval: float | None, interval_steps: int
-) -> list[float]:
+) -> list[float | None]:
     """Train the points as one population into their run folders; each agent's online average
-    reward.
+    reward (None for one that its trial's pruner stopped: it left the population, re-stacked
+    without it, and its trial was told ``PRUNED`` then).
 
     :param points: points that can share a population (see :func:`take_population`).
     :param storage: the study's storage (the leases).
@@ -481,16 +490,18 @@ def train_population(
             )
         except ValueError as exc:  # e.g. layer norm: the networks cannot be stacked
             raise NotStackable(str(exc)) from exc
-    leases = _Leases(storage, points, heartbeat_interval)
+    active = list(points)  # the points still training (a pruned one leaves)
+    leases = _Leases(storage, active, heartbeat_interval)
     locked: list[Path] = []
     saved = [-1]
     record = {"id": uuid.uuid4().hex, "members": [str(p.folder) for p in points]}
+    reported: dict[Path, float] = {}
 
     def save_all() -> None:
         step = population.num_timesteps
         if step == saved[0]:
             return
-        for k, point in enumerate(points):
+        for k, point in enumerate(active):
             agent = population.agent(k)
             write_checkpoint(
                 agent,
@@ -517,6 +528,48 @@ def train_population(
                 )
             if interval_steps and step // interval_steps > max(saved[0], 0) // interval_steps:
                 save_all()
+            pruned = [k for k, point in enumerate(active) if not report_window(k, point)]
+            if pruned:
+                drop(pruned)
+
+        def report_window(k: int, point: Point) -> bool:
+            """Report agent k's newest logging window to its trial; False: prune it."""
+            agent = population.agents[k]
+            step = float(agent.last_window.get("step", -1.0))
+            if point.report is None or step <= reported.get(point.folder, -1.0):
+                return True
+            reported[point.folder] = step
+            return point.report(int(step), float(agent.online_average_reward))
+
+        def drop(pruned: list[int]) -> None:
+            """Pruned agents leave the population; their trials are told pruned now."""
+            if len(pruned) == len(active):  # no population left: they all end here
+                for k, point in enumerate(active):
+                    finish_pruned(point, population.agent(k), close=False)
+                active.clear()
+                raise _AllPruned
+            stopped = [active[k] for k in pruned]
+            for point, agent in zip(stopped, population.drop_agents(pruned), strict=True):
+                finish_pruned(point, agent)
+            for point in stopped:
+                active.remove(point)
+            # the smaller population's checkpoints are another population's
+            record.update(id=uuid.uuid4().hex, members=[str(p.folder) for p in active])
+
+        def finish_pruned(point: Point, agent: Any, close: bool = True) -> None:
+            """What a pruned single run leaves: its checkpoint, ``model.zip``, ``PRUNED``."""
+            write_checkpoint(agent, point.folder / "checkpoints", keep=KEEP_CHECKPOINTS)
+            agent.save(str(point.folder / "model.zip"))
+            point.trial.set_user_attr("num_timesteps", int(agent.num_timesteps))
+            _unlock_directory(point.folder / "checkpoints")
+            locked.remove(point.folder / "checkpoints")
+            if close:  # (else the population's own end closes it)
+                agent.logger.close()
+                env = agent.get_env()
+                if env is not None:
+                    env.close()
+            step = int(agent.num_timesteps)
+            settle(study_of(point), point, 0, error=optuna.TrialPruned(f"pruned at step {step}"))
 
         try:
             for point, agent in zip(points, population.agents, strict=True):
@@ -535,15 +588,20 @@ def train_population(
                 locked.append(point.folder / "checkpoints")
             saved[0] = resumed or 0
             population.hook = hook
-            if resumed is not None:
-                _say(f"population of {len(points)} resumed from step {resumed}")
-                population.learn(first.n_timesteps - resumed, reset_num_timesteps=False)
-            else:
-                population.learn(first.n_timesteps)
+            try:
+                if resumed is not None:
+                    _say(f"population of {len(points)} resumed from step {resumed}")
+                    population.learn(first.n_timesteps - resumed, reset_num_timesteps=False)
+                else:
+                    population.learn(first.n_timesteps)
+            except _AllPruned:  # every agent left: the last ones end here, pruned
+                pass
             population.hook = None
+            for k, point in enumerate(active):  # the window of the last step, as a single run
+                report_window(k, point)
             leases.check(force=True)  # before the final checkpoints and model.zip
             save_all()
-            for k, point in enumerate(points):
+            for k, point in enumerate(active):
                 population.agent(k).save(str(point.folder / "model.zip"))
                 point.trial.set_user_attr("num_timesteps", population.num_timesteps)
         finally:
@@ -554,7 +612,17 @@ def train_population(
                 env = agent.get_env()
                 if env is not None:
                     env.close()
-    return population.online_average_rewards()
+    values = {p.folder: population.agents[k].online_average_reward for k, p in enumerate(active)}
+    return [values.get(p.folder) for p in points]
+
+
+class _AllPruned(Exception):
+    """Every agent of a population was pruned at the same window."""
+
+
+def study_of(point: Point) -> optuna.Study:
+    """The study of a point's trial."""
+    return point.trial.study
 
 
 def run_alone(
@@ -601,7 +669,10 @@ def run_group(spec: Any, points: PointSource, study: optuna.Study, group: list[P
         return outcomes
     except (Exception, KeyboardInterrupt) as exc:
         return [settle(study, p, spec.max_retries, error=exc) for p in group]
-    return [settle(study, p, spec.max_retries, value=v) for p, v in zip(group, values, strict=True)]
+    return [
+        settle(study, p, spec.max_retries, value=v) if v is not None else "pruned"
+        for p, v in zip(group, values, strict=True)
+    ]
 
 
 class PointSource:

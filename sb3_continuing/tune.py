@@ -251,8 +251,8 @@ def tune_status(study: optuna.Study, n_trials: int) -> TuneStatus:
 
 def _work_population(spec: TuneSpec, n_trials: int, progress: Reporter | None) -> bool:
     """``work`` with ``--agents-per-process K``: the grid's trials that share task and network
-    shape train together as populations (:func:`sb3_continuing.population_sweep.work_population`);
-    a trial that a population cannot train runs alone, with its pruner."""
+    shape train together as populations (:func:`sb3_continuing.population_sweep.work_population`),
+    each reporting its windows to its trial; a pruned trial's agent leaves its population."""
     from sb3_continuing.population_sweep import PointSource, ask_point, work_population
 
     study = _study(spec, create=False)
@@ -262,11 +262,19 @@ def _work_population(spec: TuneSpec, n_trials: int, progress: Reporter | None) -
         label = " ".join(f"{k}={v:.3g}" for k, v in trial.params.items())
         return label, int(config.seed), folder, config
 
-    points = PointSource(
-        lambda s: ask_point(spec, s, point),
-        lambda s: tune_status(s, n_trials),
-        make_objective(spec),
-    )
+    def ask(s: optuna.Study) -> Any:
+        held = ask_point(spec, s, point)
+        if held is not None:  # each window to the trial, as alone: its pruner may stop it
+            trial = held.trial
+
+            def report(step: int, online_average: float) -> bool:
+                trial.report(online_average, step)
+                return not trial.should_prune()
+
+            held.report = report
+        return held
+
+    points = PointSource(ask, lambda s: tune_status(s, n_trials), make_objective(spec))
     status = work_population(spec, progress, study=study, points=points)
     return bool(status.interrupted)
 

@@ -463,3 +463,24 @@ def test_from_agents_refuses_agents_of_another_population() -> None:
     states = [a.checkpoint_state(1), a.checkpoint_state(0)]
     with pytest.raises(ValueError, match="agent 0's checkpoint is not agent 0 of this population"):
         ContinuingSACPopulation.from_agents(a.agents, states)
+
+
+def test_a_dropped_agent_stops_and_the_others_go_on_without_it() -> None:
+    population = ContinuingSACPopulation("MlpPolicy", ENV, seeds=[0, 1, 2], **SMALL)
+    population.learn(40)
+    (dropped,) = population.drop_agents([1])
+    frozen = _params(dropped)
+    assert population.n_agents == 2
+    assert population.seeds == [0, 2]
+    assert [a.seed for a in population.agents] == [0, 2]
+    before = _params(population.agent(1))  # agent 2, now in the second slot
+    population.learn(20, reset_num_timesteps=False)
+    assert population.num_timesteps == 60
+    assert all(a.num_timesteps == 60 for a in population.agents)
+    assert dropped.num_timesteps == 40
+    for key, value in _params(dropped).items():
+        assert th.equal(value, frozen[key]), key  # a dropped agent learns no more
+    after = _params(population.agent(1))
+    assert any(not th.equal(after[key], value) for key, value in before.items())
+    with pytest.raises(ValueError, match="would drop every agent"):
+        population.drop_agents([0, 1])

@@ -373,3 +373,53 @@ def test_two_workers_finish_two_kinds_of_point_in_populations_of_one_kind(
         record = manifest["extra"].get("population")  # none: the point ran alone (a race)
         if record is not None:
             assert {Path(m).parent.name for m in record["members"]} == {t.params["setting"]}
+
+
+def test_a_pruned_agent_leaves_its_population_and_its_trial_is_pruned(tmp_path: Path) -> None:
+    """A point whose report says stop (a tuning trial's pruner) at its window of step 200:
+    its trial is PRUNED with the run of a pruned single run (rows to 200, checkpoint,
+    model.zip); the others go on to the end in the smaller population."""
+    from sb3_continuing.population_sweep import PointSource, sweep_points, work_population
+    from sb3_continuing.sweep import create_sweep_study, open_study
+
+    exp_file = _experiment(tmp_path / "e.yml", SETTINGS[:1], seeds=3, steps=400)
+    spec = _spec(exp_file, tmp_path, 3)
+    exp = load_sweep_experiment(spec)
+    create_sweep_study(spec, exp)
+    study = open_study(spec, exp)
+    grid = sweep_points(spec, exp)
+    reports: list[tuple[int, int]] = []
+
+    def ask(s: optuna.Study) -> Any:
+        point = grid.ask(s)
+        if point is not None:
+            seed = point.seed
+
+            def report(step: int, value: float) -> bool:
+                reports.append((seed, step))
+                return not (seed == 1 and step >= 200)
+
+            point.report = report
+        return point
+
+    status = work_population(
+        spec, study=study, points=PointSource(ask, grid.status, grid.objective)
+    )
+    assert status.complete == {("plain", 0), ("plain", 2)}  # a sweep's grid: pruned is not done
+    trials = {t.params["seed"]: t for t in study.trials}
+    assert trials[1].state == optuna.trial.TrialState.PRUNED
+    assert trials[1].user_attrs["num_timesteps"] == 200
+    assert trials[0].state == trials[2].state == optuna.trial.TrialState.COMPLETE
+    # every window of every agent reported once, the pruned one's up to its stop
+    assert sorted(reports) == sorted(
+        [(0, s) for s in (100, 200, 300, 400)]
+        + [(1, 100), (1, 200)]
+        + [(2, s) for s in (100, 200, 300, 400)]
+    )
+    for seed, last in ((0, 400), (1, 200), (2, 400)):
+        folder = Path(trials[seed].user_attrs["run_dir"])
+        progress = pd.read_csv(folder / "progress.csv")
+        assert progress["time/total_timesteps"].tolist() == list(range(100, last + 1, 100))
+        assert checkpoint_step(latest_checkpoint(folder / "checkpoints")) == last
+        assert (folder / "model.zip").exists()
+        assert ContinuingSAC.load(folder / "model.zip").num_timesteps == last
