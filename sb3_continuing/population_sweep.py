@@ -569,7 +569,7 @@ def train_population(
                 if env is not None:
                     env.close()
             step = int(agent.num_timesteps)
-            settle(study_of(point), point, 0, error=optuna.TrialPruned(f"pruned at step {step}"))
+            settle(point.trial.study, point, 0, error=optuna.TrialPruned(f"pruned at step {step}"))
 
         try:
             for point, agent in zip(points, population.agents, strict=True):
@@ -618,11 +618,6 @@ def train_population(
 
 class _AllPruned(Exception):
     """Every agent of a population was pruned at the same window."""
-
-
-def study_of(point: Point) -> optuna.Study:
-    """The study of a point's trial."""
-    return point.trial.study
 
 
 def run_alone(

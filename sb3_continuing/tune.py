@@ -43,7 +43,7 @@ import os
 import sys
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -222,6 +222,17 @@ def trial_run(spec: TuneSpec, trial: optuna.Trial) -> tuple[Any, Path]:
     return config, Path(spec.log_dir) / f"trial_{chain}"
 
 
+def pruning_report(trial: optuna.Trial) -> Callable[[int, float], bool]:
+    """``report(step, online_average) -> keep_going``: the value to the trial at each logging
+    window, and whether its pruner lets it go on."""
+
+    def report(step: int, online_average: float) -> bool:
+        trial.report(online_average, step)
+        return not trial.should_prune()
+
+    return report
+
+
 @dataclass
 class TuneStatus:
     """Where a tuning study stands, for a population worker (what it asks for next)."""
@@ -234,6 +245,7 @@ class TuneStatus:
 
 
 def tune_status(study: optuna.Study, n_trials: int) -> TuneStatus:
+    """Where the study stands against ``n_trials`` chains (a first trial and its retries)."""
     trials = study.get_trials(deepcopy=False)
     waiting = sum(t.state == TrialState.WAITING for t in trials)
     chains = len({chain_of(t) for t in trials})
@@ -265,13 +277,7 @@ def _work_population(spec: TuneSpec, n_trials: int, progress: Reporter | None) -
     def ask(s: optuna.Study) -> Any:
         held = ask_point(spec, s, point)
         if held is not None:  # each window to the trial, as alone: its pruner may stop it
-            trial = held.trial
-
-            def report(step: int, online_average: float) -> bool:
-                trial.report(online_average, step)
-                return not trial.should_prune()
-
-            held.report = report
+            held.report = pruning_report(held.trial)
         return held
 
     points = PointSource(ask, lambda s: tune_status(s, n_trials), make_objective(spec))
@@ -288,11 +294,7 @@ def make_objective(spec: TuneSpec) -> Any:
 
     def objective(trial: optuna.Trial, callbacks: list[Any]) -> float:
         config, folder = trial_run(spec, trial)
-
-        def report(step: int, online_average: float) -> bool:
-            trial.report(online_average, step)
-            return not trial.should_prune()
-
+        report = pruning_report(trial)
         result = train_in_folder(trial, spec, config, folder, on_window=report, callbacks=callbacks)
         if result.stopped:
             raise optuna.TrialPruned(f"pruned at step {result.num_timesteps}")
@@ -389,6 +391,13 @@ def run_tuning(spec: TuneSpec, n_jobs: int = 1, progress: bool = False) -> optun
             raise ValueError(f"unknown --param {p!r}; accepted: {', '.join(TUNE_PARAMS)}")
     if spec.sampler not in ("grid", "tpe"):
         raise ValueError(f"unknown --sampler {spec.sampler!r}; accepted: grid, tpe")
+    if spec.agents_per_process < 1:
+        raise ValueError(f"--agents-per-process must be >= 1, got {spec.agents_per_process}")
+    if spec.agents_per_process > 1 and spec.sampler != "grid":
+        raise ValueError(
+            "--agents-per-process needs --sampler grid (TPE samples each trial from the "
+            "results before it)"
+        )
     # Resolve one config now so that bad input fails before any worker starts.
     load_run_config(
         spec.env,
@@ -520,13 +529,6 @@ def spec_from_args(args: Any) -> TuneSpec:
     if args.checkpoint_interval_steps < 0:
         raise ValueError(
             f"--checkpoint-interval-steps must be >= 0, got {args.checkpoint_interval_steps}"
-        )
-    if args.agents_per_process < 1:
-        raise ValueError(f"--agents-per-process must be >= 1, got {args.agents_per_process}")
-    if args.agents_per_process > 1 and args.sampler != "grid":
-        raise ValueError(
-            "--agents-per-process needs --sampler grid (TPE samples each trial from the "
-            "results before it)"
         )
     from wrappers import get_spec
 
