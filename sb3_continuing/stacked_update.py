@@ -463,11 +463,12 @@ class StackedSAC:
                 weight = self.log_ent_coef.exp()
             ent_coef_loss = entropy_coef_loss(weight, log_prob, settings.target_entropy)
             stats["train/ent_coef_loss"].append(ent_coef_loss.detach())
+            # a step with every agent paused leaves all as they are: no test of the mask here,
+            # which would wait for a GPU (no synchronisation inside the update)
             moving = None if paused is None else ~paused
-            if moving is None or bool(moving.any()):
-                self.ent_coef_optimizer.zero_grad()
-                ent_coef_loss.sum().backward()
-                self.ent_coef_optimizer.step(moving)
+            self.ent_coef_optimizer.zero_grad()
+            ent_coef_loss.sum().backward()
+            self.ent_coef_optimizer.step(moving)
         return ent_coef
 
     def _actor_step(

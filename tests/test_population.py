@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 import json
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -484,3 +486,52 @@ def test_a_dropped_agent_stops_and_the_others_go_on_without_it() -> None:
     assert any(not th.equal(after[key], value) for key, value in before.items())
     with pytest.raises(ValueError, match="would drop every agent"):
         population.drop_agents([0, 1])
+
+
+@contextmanager
+def _no_device_sync() -> Iterator[None]:
+    """Every way a tensor's value reaches Python (``.item()``, ``bool(t)``, ``float(t)``,
+    ``.tolist()``...) raises: each would wait for a GPU in the middle of the step."""
+
+    def refuse(name: str) -> Any:
+        def method(self: th.Tensor, *args: Any, **kwargs: Any) -> Any:
+            raise AssertionError(f"Tensor.{name} inside the step (a GPU synchronisation)")
+
+        return method
+
+    names = ("item", "tolist", "__bool__", "__float__", "__int__", "__index__")
+    saved = {name: getattr(th.Tensor, name) for name in names}
+    try:
+        for name in names:
+            setattr(th.Tensor, name, refuse(name))
+        yield
+    finally:
+        for name, method in saved.items():
+            setattr(th.Tensor, name, method)
+
+
+@pytest.mark.parametrize(
+    "keywords",
+    [
+        {},
+        dict(alpha_toggle=True, adaptive_target_entropy=None, q_scaled_objective=True),
+        dict(policy_delay=2, temperature_loss="alpha"),
+        dict(per_agent=dict(learning_rate=[1e-3, 3e-4])),
+    ],
+    ids=["plain", "toggle-adaptive-qscaled", "authors-delay", "per-agent-rates"],
+)
+def test_a_population_step_reads_no_tensor_value_back_between_windows(
+    keywords: dict[str, Any],
+) -> None:
+    # on a GPU the step's only copy back is the actions' (``.cpu().numpy()``, not a read of
+    # a value in Python); the logged values are read at the window's end only
+    keywords = dict(keywords)
+    per_agent = keywords.pop("per_agent", None)
+    population = ContinuingSACPopulation(
+        "MlpPolicy", ENV, seeds=[0, 1], per_agent=per_agent, **SMALL, **keywords
+    )
+    population.learn(50)
+    with _no_device_sync():
+        for _ in range(4):
+            population._collect_step(10**6)
+            population._train_step()
