@@ -315,10 +315,13 @@ class ContinuingSACPopulation:
             self.n_agents, capacity, obs_dim, self.action_dim, self.device
         )
         self._slots = [_AgentSlot(self, k) for k in range(self.n_agents)]
-        self._step_obs = np.zeros((self.n_agents, obs_dim), dtype=np.float32)
-        self._step_next_obs = np.zeros_like(self._step_obs)
-        self._step_actions = np.zeros((self.n_agents, self.action_dim), dtype=np.float32)
-        self._step_rewards = np.zeros(self.n_agents, dtype=np.float32)
+        # one row per agent: obs | next obs | action | reward, one copy to the device per step
+        width = 2 * obs_dim + self.action_dim + 1
+        self._step_rows = np.zeros((self.n_agents, width), dtype=np.float32)
+        self._step_obs = self._step_rows[:, :obs_dim]
+        self._step_next_obs = self._step_rows[:, obs_dim : 2 * obs_dim]
+        self._step_actions = self._step_rows[:, 2 * obs_dim : 2 * obs_dim + self.action_dim]
+        self._step_rewards = self._step_rows[:, -1]
         self._last_stats: dict[str, th.Tensor] = {}
         # per-agent generators: batch indices, the update's noise and the acting noise
         self.generators = [
@@ -634,11 +637,13 @@ class ContinuingSACPopulation:
             else:
                 agent._on_step()  # logging window
             self._obs[k] = np.asarray(new_obs, dtype=np.float32)[0]
+        rows = th.from_numpy(self._step_rows).to(self.device)  # the step's one copy there
+        obs_dim = self._step_obs.shape[1]
         self.replay_buffer.add(
-            th.from_numpy(self._step_obs).to(self.device),
-            th.from_numpy(self._step_next_obs).to(self.device),
-            th.from_numpy(self._step_actions).to(self.device),
-            th.from_numpy(self._step_rewards).to(self.device),
+            rows[:, :obs_dim],
+            rows[:, obs_dim : 2 * obs_dim],
+            rows[:, 2 * obs_dim : -1],
+            rows[:, -1],
         )
 
     def _load_reset_agent(self, k: int) -> None:
