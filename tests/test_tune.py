@@ -173,3 +173,68 @@ def test_agents_per_process_needs_the_grid_sampler(capsys: pytest.CaptureFixture
     )
     assert "\n" not in err
     assert "Traceback" not in err
+
+
+def test_ctrl_c_stops_a_population_tuning_and_the_rerun_goes_on_bit_for_bit(
+    tmp_path: Path,
+) -> None:
+    import os
+    import signal
+    import threading
+    import time
+
+    import torch as th
+
+    from sb3_continuing import ContinuingSAC
+
+    def spec_in(folder: Path) -> TuneSpec:
+        return TuneSpec(
+            env="ContinuingReacher-noreset",
+            params=("policy_penalty",),
+            storage=f"sqlite:///{folder / 'tune.db'}",
+            study_name="pop",
+            sampler="grid",
+            n_trials=3,
+            n_timesteps=600,
+            hyperparams=TINY,
+            log_dir=str(folder / "runs"),
+            checkpoint_interval_steps=100,
+            agents_per_process=3,
+        )
+
+    stopped, whole = tmp_path / "stopped", tmp_path / "whole"
+    first_rows = stopped / "runs" / "trial_0" / "progress.csv"
+
+    def ctrl_c_after_the_first_window() -> None:
+        deadline = time.monotonic() + 120
+        while not (first_rows.exists() and first_rows.stat().st_size > 0):
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    stopped.mkdir()
+    threading.Thread(target=ctrl_c_after_the_first_window, daemon=True).start()
+    study = run_tuning(spec_in(stopped))
+    assert study.user_attrs["interrupted"] is True
+    waiting = [t for t in study.trials if t.state == optuna.trial.TrialState.WAITING]
+    assert len(waiting) == 3
+    assert all(t.user_attrs["resume"] is True for t in waiting)
+
+    study = run_tuning(spec_in(stopped))  # the same command again: the population goes on
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert len(done) == 3
+    whole.mkdir()
+    reference = run_tuning(spec_in(whole))
+    for t in done:
+        twin = next(
+            r
+            for r in reference.trials
+            if r.params == t.params and r.state == optuna.trial.TrialState.COMPLETE
+        )
+        assert t.value == twin.value
+        resumed, uninterrupted = (
+            ContinuingSAC.load(Path(x.user_attrs["run_dir"]) / "model.zip") for x in (t, twin)
+        )
+        expected = uninterrupted.policy.state_dict()
+        for key, value in resumed.policy.state_dict().items():
+            assert th.equal(value, expected[key]), key
