@@ -49,7 +49,9 @@ from sb3_continuing.suggest import did_you_mean
 ZOO_CONFIGS = Path(__file__).resolve().parent.parent / "zoo_configs"
 EXPERIMENTS_DIR = ZOO_CONFIGS / "experiments"
 ALGOS: tuple[str, ...] = ("continuing_sac", "sac")
-BUDGETS: tuple[str, ...] = ("smoke", "short", "paper")
+BUDGETS: tuple[str, ...] = ("smoke", "short", "medium", "paper")
+#: budgets an experiment file may leave out (the others fall back on the file's top level)
+OPTIONAL_BUDGETS: tuple[str, ...] = ("medium",)
 
 
 class ConfigError(ValueError):
@@ -1099,14 +1101,15 @@ def load_experiment(
 
     An experiment file has ``figure`` (the paper's label), ``description``, ``conf`` (a
     hyper-parameter file, or ``{algo: file}``, relative to ``zoo_configs/``), ``preset``,
-    ``seeds`` (a count or a list), ``n_timesteps``, ``budget`` (``smoke``/``short``/``paper``,
-    each ``{n_timesteps, seeds, hyperparams}`` overriding the top level), ``plot`` and
-    ``settings``: a list of ``{name, label, algo, env, switches, hyperparams, grid}`` where
-    ``grid: {switch: [values]}`` expands one entry into the product of its values (named
-    ``name_switch=value``).
+    ``seeds`` (a count or a list), ``n_timesteps``, ``budget`` (``smoke``/``short``/
+    ``medium``/``paper``, each ``{n_timesteps, seeds, hyperparams}`` overriding the top
+    level), ``plot`` and ``settings``: a list of ``{name, label, algo, env, switches,
+    hyperparams, grid}`` where ``grid: {switch: [values]}`` expands one entry into the product
+    of its values (named ``name_switch=value``).
 
     :param path: the file (a bare stem is looked up in ``zoo_configs/experiments``).
-    :param budget: ``smoke``, ``short`` or ``paper``.
+    :param budget: ``smoke``, ``short``, ``medium`` (only in the files that define it: the
+        central claims' 200,000 × 5 or 100,000 × 3) or ``paper``.
     :param preset: replaces the file's ``preset`` for every run (``paper``, ``authors_code``...:
         a figure under the paper's text or the authors' code).
     :raises ConfigError: naming the file and key of any problem.
@@ -1133,6 +1136,11 @@ def load_experiment(
                     f"{where}: unknown key {key!r} in budget.{name}; "
                     f"accepted: {', '.join(sorted(_BUDGET_KEYS))}"
                 )
+    if budget in OPTIONAL_BUDGETS and budget not in budgets:
+        raise ConfigError(
+            f"{where}: no budget {budget!r} in this file; its budgets: "
+            f"{', '.join(b for b in BUDGETS if b in budgets or b not in OPTIONAL_BUDGETS)}"
+        )
     chosen = _require_mapping(budgets.get(budget), f"{where}: budget.{budget}")
     seeds_value = chosen.get("seeds", data.get("seeds", 10))
     if isinstance(seeds_value, int) and not isinstance(seeds_value, bool) and seeds_value > 0:

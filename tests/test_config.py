@@ -13,6 +13,7 @@ import wrappers
 from sb3_continuing import ContinuingSAC
 from sb3_continuing.config import (
     BUDGETS,
+    OPTIONAL_BUDGETS,
     SWITCHES,
     ZOO_CONFIGS,
     ConfigError,
@@ -103,7 +104,10 @@ def test_paper_preset_builds_the_papers_networks() -> None:
 def test_every_experiment_resolves(path: Path) -> None:
     """Every (setting, seed) of every budget resolves to keywords ContinuingSAC / SAC accept."""
     known = set(wrappers.task_names())
+    budgets = yaml.safe_load(path.read_text())["budget"]
     for budget in BUDGETS:
+        if budget in OPTIONAL_BUDGETS and budget not in budgets:
+            continue  # `medium` is defined by the central claims' files only
         exp = load_experiment(path, budget)
         assert exp.figure.startswith("fig:"), "names the paper's figure"
         assert len(exp.grid()) == len(exp.settings) * len(exp.seeds)
@@ -130,9 +134,10 @@ def test_every_experiment_resolves(path: Path) -> None:
 
 def test_budget_scales_steps_and_seeds() -> None:
     path = ZOO_CONFIGS / "experiments" / "r_bar_variance_ReacherNoReset.yml"
-    smoke, short, paper = (load_experiment(path, b) for b in BUDGETS)
+    smoke, short, medium, paper = (load_experiment(path, b) for b in BUDGETS)
     assert (smoke.n_timesteps, len(smoke.seeds)) == (400, 1)
     assert (short.n_timesteps, len(short.seeds)) == (100_000, 5)
+    assert (medium.n_timesteps, len(medium.seeds)) == (200_000, 5)
     assert (paper.n_timesteps, paper.seeds) == (1_000_000, list(range(10)))
     cfg = smoke.run_config("noreset", 0)
     assert cfg.hyperparams["policy_kwargs"] == {"net_arch": [32, 32], "activation_fn": "nn.ReLU"}
@@ -346,3 +351,31 @@ def test_misspelled_model_keyword_gets_a_suggestion() -> None:
     )
     with pytest.raises(TypeError, match=r"'zzz'$"):  # nothing close: no hint
         ContinuingSAC("MlpPolicy", env, zzz=1)
+
+
+def test_the_medium_budget_is_the_central_claims_and_refused_elsewhere() -> None:
+    budgets = {
+        p.stem: (e.n_timesteps, len(e.seeds))
+        for p in shipped_experiments()
+        if p.stem
+        in (
+            "r_bar_variance_ReacherNoReset",
+            "alpha_toggle",
+            "norms_critic",
+            "combined_final",
+            "penalties",
+        )
+        for e in [load_experiment(p, "medium")]
+    }
+    assert budgets == {
+        "r_bar_variance_ReacherNoReset": (200_000, 5),
+        "alpha_toggle": (200_000, 5),
+        "norms_critic": (200_000, 5),
+        "combined_final": (200_000, 5),
+        "penalties": (100_000, 3),
+    }
+    with pytest.raises(ConfigError) as error:
+        load_experiment("sparse_tasks", "medium")
+    assert str(error.value).endswith(
+        "sparse_tasks.yml: no budget 'medium' in this file; its budgets: smoke, short, paper"
+    )

@@ -17,6 +17,7 @@ budget:
       log_interval_steps: 100
       policy_kwargs: {net_arch: [32, 32]}
   short: {n_timesteps: 6000, seeds: 2}  # 0.6% of the paper's run: what 2 shared CPU cores fit in the time
+  medium: {n_timesteps: 200000, seeds: 5}  # the reproduction issue's budget for this claim
   paper: {}
 plot: {kind: curves, metric: continuing/avg_reward}
 settings:

@@ -20,6 +20,7 @@ budget:
       log_interval_steps: 100
       policy_kwargs: {net_arch: [32, 32]}
   short: {n_timesteps: 100000, seeds: 3}
+  medium: {n_timesteps: 100000, seeds: 3}  # the reproduction issue's budget for this claim
   paper: {}
 plot: {kind: curves, metric: continuing/avg_reward}
 settings:

@@ -18,6 +18,7 @@ budget:
       log_interval_steps: 100
       policy_kwargs: {net_arch: [32, 32]}
   short: {n_timesteps: 100000, seeds: 5}
+  medium: {n_timesteps: 200000, seeds: 5}  # the reproduction issue's budget for this claim
   paper: {}
 plot:
   kind: curves
