@@ -59,6 +59,8 @@ def test_population_prints_a_row_per_k_and_aggregate_speedup_last(capsys) -> Non
     assert k2_rate / baseline == pytest.approx(result, rel=rel)
 
 
+# slow: four benchmark processes; the one-thread smoke test above runs the same script
+@pytest.mark.slow
 def test_population_on_two_threads_counts_the_better_arrangement_of_each(capsys) -> None:
     argv = ["--agents", "1", "--steps", "2", "--sb3-steps", "2", "--warmup", "1"]
     result = _load("population").main([*argv, "--learning-starts", "5", "--threads", "2"])
