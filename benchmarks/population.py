@@ -123,53 +123,42 @@ def sb3_worker(env_id: str, steps: int, warmup: int, threads: int, seed: int) ->
     return steps / (time.perf_counter() - start)
 
 
-def sb3_processes(args: argparse.Namespace, n: int, threads: int) -> float:
-    """Steps per second of ``n`` SB3 SAC processes run side by side, added up."""
+def side_by_side(
+    args: argparse.Namespace, worker: list[str], budget: list[str], n: int, threads: int, key: str
+) -> float:
+    """Run ``n`` copies of this script as ``worker`` (``--sb3-worker T`` or
+    ``--population-worker K``) side by side on ``threads`` threads each, seeds 0..n-1; the sum
+    of what each printed under ``key``."""
     env = {**os.environ, "OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads)}
-    command = [sys.executable, os.path.abspath(__file__), "--env", args.env]
-    command += ["--sb3-steps", str(args.sb3_steps), "--warmup", str(args.warmup)]
-    command += ["--learning-starts", str(args.learning_starts), "--device", args.device]
+    command = [sys.executable, os.path.abspath(__file__), "--env", args.env, *budget]
+    command += ["--warmup", str(args.warmup), "--learning-starts", str(args.learning_starts)]
+    command += ["--device", args.device, *worker]
     workers = [
         subprocess.Popen(
-            [*command, "--sb3-worker", str(threads), "--seed", str(seed)],
-            env=env,
-            stdout=subprocess.PIPE,
-            text=True,
+            [*command, "--seed", str(seed)], env=env, stdout=subprocess.PIPE, text=True
         )
         for seed in range(n)
     ]
     rates = []
-    for worker in workers:
-        out, _ = worker.communicate()
-        if worker.returncode != 0:
-            raise RuntimeError(f"SB3 worker failed with exit code {worker.returncode}")
-        rates.append(float(json.loads(out.strip().splitlines()[-1])["steps_per_s"]))
+    for process in workers:
+        out, _ = process.communicate()
+        if process.returncode != 0:
+            raise RuntimeError(f"{worker[0]} process failed with exit code {process.returncode}")
+        rates.append(float(json.loads(out.strip().splitlines()[-1])[key]))
     return float(sum(rates))
+
+
+def sb3_processes(args: argparse.Namespace, n: int, threads: int) -> float:
+    """Steps per second of ``n`` SB3 SAC processes run side by side, added up."""
+    worker, budget = ["--sb3-worker", str(threads)], ["--sb3-steps", str(args.sb3_steps)]
+    return side_by_side(args, worker, budget, n, threads, "steps_per_s")
 
 
 def population_processes(args: argparse.Namespace, k: int, n: int) -> float:
     """Agent-steps per second of ``n`` one-thread populations of ``k`` side by side, added up
     (a sweep's ``--n-jobs n --agents-per-process k``)."""
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-    command = [sys.executable, os.path.abspath(__file__), "--env", args.env]
-    command += ["--steps", str(args.steps), "--warmup", str(args.warmup)]
-    command += ["--learning-starts", str(args.learning_starts), "--device", args.device]
-    workers = [
-        subprocess.Popen(
-            [*command, "--population-worker", str(k), "--seed", str(seed)],
-            env=env,
-            stdout=subprocess.PIPE,
-            text=True,
-        )
-        for seed in range(n)
-    ]
-    rates = []
-    for worker in workers:
-        out, _ = worker.communicate()
-        if worker.returncode != 0:
-            raise RuntimeError(f"population worker failed with exit code {worker.returncode}")
-        rates.append(float(json.loads(out.strip().splitlines()[-1])["agent_steps"]))
-    return float(sum(rates))
+    worker, budget = ["--population-worker", str(k)], ["--steps", str(args.steps)]
+    return side_by_side(args, worker, budget, n, 1, "agent_steps")
 
 
 def bench_population(args: argparse.Namespace, k: int, seed: int = 0) -> dict[str, float]:
