@@ -104,6 +104,9 @@ SHARED_KEYWORDS: tuple[str, ...] = (
     "network_reset_scope",
 )
 
+#: The per-agent values of an update that move between steps, copied to the device with each
+#: step's transitions (columns of the step's rows, in this order).
+_UPDATE_VALUES = ("r_bar", "target_entropy", "alpha_toggle_on", "temperature_paused")
 _LEARNING_RATES = ("learning_rate", "critic_learning_rate", "ent_coef_learning_rate")
 _TRAIN_KEYS = (
     "train/ent_coef",
@@ -315,13 +318,24 @@ class ContinuingSACPopulation:
             self.n_agents, capacity, obs_dim, self.action_dim, self.device
         )
         self._slots = [_AgentSlot(self, k) for k in range(self.n_agents)]
-        # one row per agent: obs | next obs | action | reward, one copy to the device per step
-        width = 2 * obs_dim + self.action_dim + 1
+        # One row per agent, the step's one copy to the device: obs | next obs | action |
+        # reward (the transition) | the observation the next step acts on | the update's
+        # per-agent values (R̄, H̄, α̃-toggle on, temperature paused: ``_UPDATE_VALUES``).
+        a, values = 2 * obs_dim, len(_UPDATE_VALUES)
+        b = a + self.action_dim
+        width = b + 1 + obs_dim + values
         self._step_rows = np.zeros((self.n_agents, width), dtype=np.float32)
         self._step_obs = self._step_rows[:, :obs_dim]
-        self._step_next_obs = self._step_rows[:, obs_dim : 2 * obs_dim]
-        self._step_actions = self._step_rows[:, 2 * obs_dim : 2 * obs_dim + self.action_dim]
-        self._step_rewards = self._step_rows[:, -1]
+        self._step_next_obs = self._step_rows[:, obs_dim:a]
+        self._step_actions = self._step_rows[:, a:b]
+        self._step_rewards = self._step_rows[:, b]
+        self._step_following = self._step_rows[:, b + 1 : b + 1 + obs_dim]
+        self._step_values = self._step_rows[:, width - values :]
+        self._transition_columns = (obs_dim, a, b, b + 1)
+        # the device's view of the last copy: the next step's observations, and the values
+        # for the update of the same step (None: not copied yet, or used)
+        self._device_obs: th.Tensor | None = None
+        self._staged_values: th.Tensor | None = None
         self._last_stats: dict[str, th.Tensor] = {}
         # per-agent generators: batch indices, the update's noise and the acting noise
         self.generators = [
@@ -579,6 +593,7 @@ class ContinuingSACPopulation:
         ]
         end = total[0]
         self._obs = np.stack([np.asarray(a._last_obs, dtype=np.float32)[0] for a in self.agents])
+        self._device_obs = self._staged_values = None  # copied again from these
         bar = _progress_bar(end - self.num_timesteps) if progress_bar else None
         try:
             while self.num_timesteps < end:
@@ -592,6 +607,7 @@ class ContinuingSACPopulation:
                 bar.close()
             for agent in self.agents:
                 agent._hyperparameters_folder = None
+            self._staged_values = None  # an update() after learn() reads the agents' own
         return self
 
     def _noise(self, shape: tuple[int, ...]) -> th.Tensor:
@@ -606,7 +622,10 @@ class ContinuingSACPopulation:
             buffer_actions = np.concatenate([s[1] for s in sampled]).astype(np.float32)
         else:
             with th.no_grad():
-                obs = th.as_tensor(self._obs, device=self.device).unsqueeze(1)
+                obs = self._device_obs  # the last step's copy carried them
+                if obs is None:
+                    obs = th.as_tensor(self._obs, device=self.device)
+                obs = obs.unsqueeze(1)
                 noise = self._noise((1, self.action_dim))
                 scaled, _ = self.stacked.action_log_prob(obs, noise, self.settings.epsilon)
             buffer_actions = scaled.squeeze(1).cpu().numpy()
@@ -637,13 +656,33 @@ class ContinuingSACPopulation:
             else:
                 agent._on_step()  # logging window
             self._obs[k] = np.asarray(new_obs, dtype=np.float32)[0]
-        rows = th.from_numpy(self._step_rows).to(self.device)  # the step's one copy there
-        obs_dim = self._step_obs.shape[1]
-        self.replay_buffer.add(
-            rows[:, :obs_dim],
-            rows[:, obs_dim : 2 * obs_dim],
-            rows[:, 2 * obs_dim : -1],
-            rows[:, -1],
+        self._step_following[:] = self._obs
+        self._step_values[:] = self._update_values()
+        # the step's one copy to the device (a copy on the CPU too: the rows are reused)
+        rows = th.from_numpy(self._step_rows).to(self.device, copy=True)
+        o, a, b, c = self._transition_columns
+        self.replay_buffer.add(rows[:, :o], rows[:, o:a], rows[:, a:b], rows[:, b])
+        self._device_obs = rows[:, c : c + o]
+        self._staged_values = rows[:, c + o :]
+
+    def _update_values(self) -> np.ndarray:
+        """The per-agent values of the next update, ``[K, len(_UPDATE_VALUES)]`` (float32): R̄,
+        the target entropy H̄, whether the α̃-toggle is on and whether the temperature is
+        paused (1.0 or 0.0; 0.0 where the switch is off)."""
+        first = self.agents[0]
+        toggle = first.alpha_toggle_state is not None
+        resets = first.network_reset_state is not None
+        return np.array(
+            [
+                [
+                    a.r_bar,
+                    float(a.target_entropy),
+                    toggle and a.alpha_toggle_state.on,  # type: ignore[union-attr]
+                    resets and not a._temperature_updates_enabled(),
+                ]
+                for a in self.agents
+            ],
+            dtype=np.float32,
         )
 
     def _load_reset_agent(self, k: int) -> None:
@@ -693,27 +732,22 @@ class ContinuingSACPopulation:
         standard normal draws (``[n, K, batch, |A|]``, in the single agent's order: for
         ``π(·|s)`` and ``π(·|s′)``; with ``policy_delay=d`` only ``π(·|s′)``'s on a step without
         actor update, and ``d`` for ``π(·|s)`` on one with: :meth:`StackedSAC.update`)."""
-        r_bar = th.tensor(
-            [a.r_bar for a in self.agents], dtype=th.float32, device=self.device
-        ).view(-1, 1, 1)
+        values = self._staged_values  # copied with the step's transitions
+        self._staged_values = None
+        if values is None:  # an update outside learn(): the agents' values now, one copy
+            values = th.from_numpy(self._update_values()).to(self.device)
+        r_bar = values[:, 0].view(-1, 1, 1)
         first = self.agents[0]
         if first.rnd is not None:
             rewards = self._with_intrinsic_rewards(obs, actions, rewards, next_obs)
         if first.target_entropy_adapter is not None or first.network_reset_state is not None:
             # H̄ moves: at each period end of the adaptive target entropy, at a reset's draw
-            self.settings.target_entropy = th.tensor(
-                [float(a.target_entropy) for a in self.agents], device=self.device
-            ).view(-1, 1, 1)
+            self.settings.target_entropy = values[:, 1].view(-1, 1, 1)
         toggle_on = paused = None
         if first.alpha_toggle_state is not None:
-            toggle_on = th.tensor(
-                [a.alpha_toggle_state.on for a in self.agents],  # type: ignore[union-attr]
-                device=self.device,
-            )
+            toggle_on = values[:, 2] > 0.5
         if first.network_reset_state is not None:  # the agent's own rule: toggle, reset-α
-            paused = th.tensor(
-                [not a._temperature_updates_enabled() for a in self.agents], device=self.device
-            )
+            paused = values[:, 3] > 0.5
         stats = self.stacked.update(
             obs,
             actions,

@@ -12,6 +12,8 @@ between order statistics (numpy's and torch's default).
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import torch as th
 
 
@@ -68,7 +70,14 @@ def next_eta_q(
     1.17
     """
     values = min_q.detach().flatten(-2).to(th.float64)
-    bounds = th.tensor([low / 100.0, high / 100.0], dtype=th.float64, device=values.device)
+    bounds = _quantile_levels(low, high, values.device)
     p_low, p_high = th.quantile(values, bounds, dim=-1)
     # η_Q ← 0.99·η_Q + 0.01·max(P95 − P5, 1)
     return decay * eta_q + (1.0 - decay) * (p_high - p_low).clamp(min=floor)
+
+
+@lru_cache(maxsize=8)
+def _quantile_levels(low: float, high: float, device: th.device) -> th.Tensor:
+    """``[low, high] / 100`` as a float64 tensor on ``device``, made once (no copy to a GPU in
+    every update)."""
+    return th.tensor([low / 100.0, high / 100.0], dtype=th.float64, device=device)

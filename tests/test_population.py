@@ -15,6 +15,7 @@ import pytest
 import torch as th
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
+from torch.overrides import TorchFunctionMode
 
 from sb3_continuing import ContinuingSAC, ContinuingSACPopulation, make_env
 from sb3_continuing.stacked_update import noise_draws
@@ -535,3 +536,82 @@ def test_a_population_step_reads_no_tensor_value_back_between_windows(
         for _ in range(4):
             population._collect_step(10**6)
             population._train_step()
+
+
+class _Copies(TorchFunctionMode):
+    """Counts the ways host data enters torch (``torch.tensor``, ``torch.as_tensor``, a
+    ``.to``/``.cuda`` that names a device) and leaves it (``.cpu``): each is a copy between
+    host and GPU on a GPU, whatever it costs on the CPU."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.to_device: list[str] = []
+        self.to_host = 0
+
+    def __torch_function__(self, func, types, args=(), kwargs=None):  # type: ignore[no-untyped-def]
+        kwargs = kwargs or {}
+        name = getattr(func, "__name__", "")
+        names_device = any(isinstance(a, (str, th.device)) for a in args[1:]) or "device" in kwargs
+        if name in ("tensor", "as_tensor", "cuda") or (name == "to" and names_device):
+            self.to_device.append(name)
+        elif name == "cpu":
+            self.to_host += 1
+        return func(*args, **kwargs)
+
+
+@pytest.mark.parametrize(
+    "keywords",
+    [
+        {},
+        dict(alpha_toggle=True, adaptive_target_entropy=None, q_scaled_objective=True),
+        dict(network_reset_interval=10**6, network_reset_variant="alpha"),
+    ],
+    ids=["plain", "toggle-adaptive-qscaled", "network-reset"],
+)
+def test_a_population_step_copies_to_the_device_once_and_back_once(
+    keywords: dict[str, Any],
+) -> None:
+    # the observations to act on, the transitions and the update's per-agent values (R̄, H̄,
+    # toggle, paused) travel in one copy; the actions come back in one
+    population = ContinuingSACPopulation("MlpPolicy", ENV, seeds=[0, 1], **SMALL, **keywords)
+    population.learn(50)
+    population._collect_step(10**6)  # the first step after learn() copies its observations
+    population._train_step()
+    for step in range(4):
+        with _Copies() as copies:
+            population._collect_step(10**6)
+            population._train_step()
+        assert (copies.to_device, copies.to_host) == (["to"], 1), f"step {step}"
+
+
+def test_the_update_values_ride_with_the_step_and_match_the_agents() -> None:
+    population = ContinuingSACPopulation(
+        "MlpPolicy",
+        ENV,
+        seeds=[0, 1],
+        alpha_toggle=True,
+        network_reset_interval=10**6,
+        per_agent=dict(target_entropy=[-2.0, -1.5]),
+        **SMALL,
+    )
+    population.learn(30)
+    population.agents[1].alpha_toggle_state.on = True  # type: ignore[union-attr]
+    population.agents[1].r_bar = 0.25  # R̄ ← R̄ + 3e-4·(r − R̄) of this step moves it a little
+    population._collect_step(10**6)
+    staged = population._staged_values
+    assert staged is not None
+    expected = [
+        [
+            a.r_bar,
+            float(a.target_entropy),
+            float(a.alpha_toggle_state.on),  # type: ignore[union-attr]
+            float(not a._temperature_updates_enabled()),  # the toggle's pause
+        ]
+        for a in population.agents
+    ]
+    np.testing.assert_array_equal(staged.numpy(), np.array(expected, dtype=np.float32))
+    assert expected[0][1:] == [-2.0, 0.0, 0.0]
+    assert 0.24 < expected[1][0] < 0.25
+    assert expected[1][1:] == [-1.5, 1.0, 1.0]
+    population._train_step()
+    assert population._staged_values is None  # used once: a later update() reads the agents
