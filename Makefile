@@ -9,6 +9,10 @@ STAMP_DEV := $(VENV)/.installed-dev
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 export MUJOCO_GL ?= egl
+# Test processes: pytest-xdist workers, one test file each at a time (a file's module fixtures
+# are built once); two fill a 2-core machine, one torch thread each. TEST_WORKERS=0 runs serially.
+TEST_WORKERS ?= 2
+PYTEST_WORKERS := -n $(TEST_WORKERS) --dist loadfile
 
 .PHONY: install install-dev demo test test-all lint format type docs bench clean
 
@@ -33,10 +37,10 @@ demo: $(STAMP)
 	$(PY) -m sb3_continuing.demo
 
 test: $(STAMP_DEV)
-	$(PY) -m pytest
+	$(PY) -m pytest $(PYTEST_WORKERS)
 
 test-all: $(STAMP_DEV)
-	$(PY) -m pytest -m "slow or not slow"
+	$(PY) -m pytest $(PYTEST_WORKERS) -m "slow or not slow"
 
 lint: $(STAMP_DEV)
 	$(VENV)/bin/ruff check .
