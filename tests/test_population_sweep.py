@@ -204,7 +204,7 @@ def test_population_sweep_writes_the_study_and_run_folders_of_a_sweep(tmp_path: 
     "how",
     [
         "SIGTERM",  # the worker checkpoints every agent and stops (exit status 130)
-        pytest.param("SIGKILL", marks=pytest.mark.slow),  # a dead worker: no checkpoint at the end
+        "SIGKILL",  # a dead worker: no checkpoint at the end, its trials retried by the next
     ],
 )
 def test_a_stopped_population_sweep_resumes_every_agent(how: str, tmp_path: Path) -> None:
