@@ -353,8 +353,7 @@ def test_held_points_that_do_not_fit_the_population_go_back_to_the_queue(tmp_pat
         p.stop_beating()  # type: ignore[union-attr]
 
 
-# slow: two worker processes; the deterministic test above checks the giving back
-@pytest.mark.slow
+# two worker processes (~20 s); the deterministic test above checks the giving back
 def test_two_workers_finish_two_kinds_of_point_in_populations_of_one_kind(
     tmp_path: Path,
 ) -> None:

@@ -175,8 +175,7 @@ def test_agents_per_process_needs_the_grid_sampler(capsys: pytest.CaptureFixture
     assert "Traceback" not in err
 
 
-# slow: three tuning runs; the population sweep tests check the same resume in CI
-@pytest.mark.slow
+# three tuning runs (~18 s): a tuning study's trials resume as a sweep's do
 def test_ctrl_c_stops_a_population_tuning_and_the_rerun_goes_on_bit_for_bit(
     tmp_path: Path,
 ) -> None:
