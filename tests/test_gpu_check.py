@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import torch as th
+
 ROOT = Path(__file__).resolve().parent.parent
 TINY = "--steps 2 --sb3-steps 2 --warmup 1 --learning-starts 5 --threads 1"
 
@@ -40,7 +42,8 @@ def test_gpu_check_runs_the_gpu_tests_and_the_benchmark_and_keeps_both_logs(tmp_
     tests = (out / "gpu_tests.log").read_text()
     assert re.search(r"^python 3\.\d+\.\d+ \| torch \S+ \| cuda \S+ \| ", tests, re.MULTILINE)
     assert "gymnasium 1.4.0 | mujoco 3.11.0 | sb3 2.9.2" in tests
-    assert "3 skipped" in tests  # no CUDA device here: every gpu test skips with its reason
+    # without a CUDA device every gpu test skips with its reason; with one they run there
+    assert ("3 passed" if th.cuda.is_available() else "3 skipped") in tests
     bench = (out / "population_cuda.log").read_text().strip().splitlines()
     assert bench[0].startswith("torch ")
     assert "cpu: " in bench[0]
