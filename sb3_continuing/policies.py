@@ -159,7 +159,7 @@ def normalize_mlp(
     out: list[nn.Module] = []
     for i, module in enumerate(modules):
         out.append(module)
-        if net_norm == "layer" and i in hidden_idx:
+        if net_norm == "layer" and i in hidden_idx and isinstance(module, nn.Linear):
             out.append(nn.LayerNorm(module.out_features, elementwise_affine=affine))
     if net_norm == "pnorm":
         # after the activation of the last hidden layer
