@@ -240,6 +240,24 @@ def ask_point(
     return Point(trial, setting, seed, config, folder, key, heartbeat, tuple(saved["members"]))
 
 
+def members_held_elsewhere(study: optuna.Study, pool: list[Point], group: list[Point]) -> bool:
+    """Whether ``group`` rejoins a population without some of its agents while a running
+    trial that this worker does not hold has one of the missing agents' run folders.
+
+    That trial is most often the dead worker's own: its population's trials beat one after
+    another, so they go stale a moment apart and are queued again over more than one poll.
+    Taking the first alone then would split the population (:func:`work_population` waits).
+    """
+    missing = set(group[0].members) - {str(p.folder) for p in group}
+    if not missing:
+        return False
+    held = {p.trial._trial_id for p in pool}
+    return any(
+        t._trial_id not in held and t.user_attrs.get("run_dir") in missing
+        for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+    )
+
+
 def next_population(study: optuna.Study, pool: list[Point], k: int) -> list[Point]:
     """Take the next population out of ``pool`` (:func:`take_population`) and give every other
     held point back to the queue (:func:`release`): another worker can train it meanwhile,
@@ -730,6 +748,12 @@ def work_population(
     k = spec.agents_per_process
     pool: list[Point] = []
     wait = StorageWait(f"worker {os.getpid()} on {socket.gethostname()}")
+    # how long a population to rejoin waits for its agents that another trial still holds:
+    # long enough for a dead worker's other trials to go stale and be queued again
+    rejoin_wait = float(getattr(spec, "grace_period", None) or 0) + float(
+        getattr(spec, "heartbeat_interval", None) or 0
+    )
+    rejoin_deadline: float | None = None
 
     def poll() -> None:
         if progress is not None:
@@ -759,6 +783,13 @@ def work_population(
                     pool.append(point)
                 status = points.status(study)
             if pool:
+                if members_held_elsewhere(study, pool, take_population(pool, k)):
+                    now = time.monotonic()
+                    rejoin_deadline = rejoin_deadline or now + rejoin_wait
+                    if now < rejoin_deadline:  # (past it: each point resumes alone)
+                        time.sleep(spec.poll_s)
+                        continue
+                rejoin_deadline = None
                 group = next_population(study, pool, k)
                 outcomes = run_group(spec, points, study, group)
                 if "lost" in outcomes:
@@ -787,6 +818,7 @@ def _say(line: str) -> None:
 
 
 __all__ = [
+    "members_held_elsewhere",
     "next_population",
     "population_key",
     "release",

@@ -250,6 +250,7 @@ def test_a_stopped_population_sweep_resumes_every_agent(how: str, tmp_path: Path
         assert time.monotonic() < deadline, "the sweep never reached step 200"
         time.sleep(0.2)
     first.send_signal(getattr(signal, how))
+    killed_at = time.monotonic()
     out = first.communicate(timeout=120)[0]
     if how == "SIGTERM":
         assert first.returncode == 130, out
@@ -278,6 +279,18 @@ def test_a_stopped_population_sweep_resumes_every_agent(how: str, tmp_path: Path
         agents_per_process=4,
         poll_s=0.5,
     )
+    if how == "SIGKILL":
+        # the dead worker's trials go stale a moment apart (they beat one after another): here
+        # agent 1's two seconds after agent 0's, so that the next worker sees agent 0's alone
+        # for several polls; it waits for agent 1 and rejoins them as one population
+        time.sleep(max(0.0, killed_at + 2.0 - time.monotonic()))
+        rdb = optuna.storages.RDBStorage(storage, heartbeat_interval=1, grace_period=5)
+        running = optuna.load_study(study_name=name, storage=rdb).get_trials(
+            deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)
+        )
+        late = [t for t in running if t.user_attrs.get("run_dir") == str(folders[1])]
+        assert len(late) == 1, [t.user_attrs for t in running]
+        rdb.record_heartbeat(late[0]._trial_id)
     with pytest.warns(CheckpointWarning, match="replay_buffer.pkl"):
         status = work(spec)  # the same sweep again
     assert status.done
