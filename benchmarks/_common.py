@@ -7,6 +7,7 @@ import this module as ``_common``.
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 import torch as th
 from stable_baselines3.common.buffers import ReplayBuffer
@@ -68,13 +69,19 @@ def parse_task_args(parser: argparse.ArgumentParser, argv: list[str] | None) -> 
 
 
 def build(
-    env_id: str, fast: bool = True, device: str = "cpu", seed: int = 0, warm: bool = False
+    env_id: str,
+    fast: bool = True,
+    device: str = "cpu",
+    seed: int = 0,
+    warm: bool = False,
+    **keywords: Any,
 ) -> ContinuingSAC:
     """ContinuingSAC with the benchmarks' settings (256×256, batch 256) and 600 collected
     transitions to sample from; no learning during collection.
 
     :param fast: ``fast_update`` and the compact buffer (``False``: SB3's update and buffer).
     :param warm: one gradient step already taken (optimizer state, fused Adam switched on).
+    :param keywords: further ContinuingSAC keywords (``rnd_coef=1.0``...).
     """
     model = ContinuingSAC(
         "MlpPolicy",
@@ -87,6 +94,7 @@ def build(
         fast_update=fast,
         device=device,
         seed=seed,
+        **keywords,
     )
     model.learn(600)  # random actions: something to sample
     model.set_logger(configure(None, []))

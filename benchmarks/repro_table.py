@@ -24,6 +24,11 @@ different steps are compared over the same steps)::
 
     python benchmarks/repro_table.py results/r_bar_variance_ReacherNoReset-short-paper/*/seed_* \\
         --claim --compare "with resets" "without resets" --first-steps 58000
+
+With ``--claim``, ``--metric`` replaces the average reward in the whole-run and last-quarter
+columns and their test: ``--metric continuing/reach_rate`` (goal reaches per 1,000 steps, from
+the running count; :data:`sb3_continuing.plot.DERIVED_METRICS`) compares runs whose learning
+reward carries an action penalty by the task's own success.
 """
 
 from __future__ import annotations
@@ -147,25 +152,28 @@ def truncated(run: Run, last_step: int | None) -> Run:
     )
 
 
-def summarize(run: Run, variance_steps: int) -> RunSummary:
-    """The claim's numbers of one run (NaN where a metric was never logged)."""
+def summarize(run: Run, variance_steps: int, metric: str = REWARD) -> RunSummary:
+    """The claim's numbers of one run (NaN where a metric was never logged); ``metric`` gives
+    the whole-run and last-quarter columns (the average reward unless told)."""
     last = int(run.steps[-1]) if run.steps.size else 0
     steps, reaches = run.series(REACHES)
     return RunSummary(
         setting=run.setting,
         seed=run.value_of("seed"),
         steps=last,
-        whole_run=window_average(run, REWARD, None, None),
-        last_quarter=window_average(run, REWARD, None, 0.75 * last),
+        whole_run=window_average(run, metric, None, None),
+        last_quarter=window_average(run, metric, None, 0.75 * last),
         goal_reaches=float(reaches[-1]) if steps.size else math.nan,  # a count so far
         state_variance=window_average(run, VARIANCE, variance_steps, None),
     )
 
 
-def claim_tables(summaries: Sequence[RunSummary], digits: int) -> str:
-    """A per-seed table, then a per-setting table of mean ± SE."""
+def claim_tables(summaries: Sequence[RunSummary], digits: int, metric: str = REWARD) -> str:
+    """A per-seed table, then a per-setting table of mean ± SE (``metric``: what the whole-run
+    and last-quarter columns average)."""
     cols = ("whole_run", "last_quarter", "goal_reaches", "state_variance")
-    head = "whole-run avg reward | last-quarter avg reward | goal reaches | state variance"
+    name = "avg reward" if metric == REWARD else metric
+    head = f"whole-run {name} | last-quarter {name} | goal reaches | state variance"
     lines = [
         f"| setting | seed | steps | {head} |",
         "| --- | --- | --- | --- | --- | --- | --- |",
@@ -252,8 +260,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     runs = [load_run(d) for d in args.run_dirs]
     if args.claim:
-        summaries = [summarize(truncated(r, args.first), args.variance_steps) for r in runs]
-        print(claim_tables(summaries, args.digits))
+        summaries = [
+            summarize(truncated(r, args.first), args.variance_steps, args.metric) for r in runs
+        ]
+        print(claim_tables(summaries, args.digits, args.metric))
         if args.compare:
             try:
                 for field in ("whole_run", "last_quarter", "state_variance"):

@@ -18,7 +18,11 @@ Prints, for the torch thread count in use:
   ``False``, halved), SB3's ``SACPolicy.set_training_mode`` against ContinuingSACPolicy's on
   the same policy (three calls per step, two of them switches);
 - ``collect``: milliseconds per environment step of SB3's ``SAC`` and of ContinuingSAC with
-  training switched off (acting, ``env.step``, storing, logging).
+  training switched off (acting, ``env.step``, storing, logging);
+- ``rnd``: milliseconds of RND's predictor step (loss, backward, Adam) on its Bernoulli(0.25)
+  quarter of a 256-sample batch, as it trains, against the same step on all 256 samples (an
+  all-ones mask: what the step cost before it skipped the masked-out samples); and of one
+  ``ContinuingSAC.train(1, 256)`` with RND (``rnd_coef=1``) against the same update without.
 """
 
 from __future__ import annotations
@@ -154,6 +158,35 @@ def collect_ms(env_id: str, steps: int) -> dict[str, float]:
     return out
 
 
+def rnd_costs(env_id: str, calls: int) -> dict[str, float]:
+    """Milliseconds of RND's predictor step on its masked quarter and on the whole batch, and
+    of one update with and without RND."""
+    with_rnd = build(env_id, warm=True, rnd_coef=1.0)
+    rnd = with_rnd.rnd
+    assert rnd is not None
+    obs = th.as_tensor(with_rnd.replay_buffer.sample(256).next_observations)  # type: ignore[union-attr]
+    gen = th.Generator().manual_seed(0)
+
+    def predictor_step(everything: bool) -> None:
+        if everything:
+            mask = th.ones(obs.shape[0], dtype=th.bool)
+        else:
+            mask = th.rand(obs.shape[0], generator=gen) < rnd.update_proportion
+        loss = rnd.predictor_loss(obs, mask)
+        rnd.optimizer.zero_grad()
+        loss.backward()
+        rnd.optimizer.step()
+
+    out = {
+        "predictor_quarter_ms": 1e3 * median_seconds(lambda: predictor_step(False), calls),
+        "predictor_whole_ms": 1e3 * median_seconds(lambda: predictor_step(True), calls),
+    }
+    plain = build(env_id, warm=True)
+    out["update_rnd_ms"] = 1e3 * median_seconds(lambda: with_rnd.train(1, 256), calls)
+    out["update_plain_ms"] = 1e3 * median_seconds(lambda: plain.train(1, 256), calls)
+    return out
+
+
 def main(argv: list[str] | None = None) -> dict[str, object]:
     parser = task_parser(__doc__)
     parser.add_argument("--updates", type=positive_int, default=20)
@@ -188,6 +221,13 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
     print(
         f"collect {args.env}: SAC {collect['SAC']:.3f} ms per step, "
         f"ContinuingSAC {collect['ContinuingSAC']:.3f} ms per step (training off)"
+    )
+    rnd = rnd_costs(args.env, args.updates)
+    results["rnd"] = rnd
+    print(
+        f"rnd {args.env}: predictor step {rnd['predictor_quarter_ms']:.2f} ms on its masked "
+        f"quarter, {rnd['predictor_whole_ms']:.2f} ms on the whole batch; update "
+        f"{rnd['update_rnd_ms']:.2f} ms with RND, {rnd['update_plain_ms']:.2f} ms without"
     )
     return results
 

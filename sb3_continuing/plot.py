@@ -53,12 +53,20 @@ METRIC_LABELS: dict[str, str] = {
     "continuing/state_variance": "state variance (summed over dimensions)",
     "continuing/r_bar": "average-reward estimate R̄ (per step)",
     "continuing/goal_reaches": "goal reaches (count)",
+    "continuing/reach_rate": "goal reaches per 1,000 steps",
     "continuing/state_resets": "state-based resets (count)",
     "continuing/time_resets": "time-based resets (count)",
     "eval/avg_reward": "deployed average reward (per step)",
     "eval/return_original": "deployed return (original reward)",
     "train/ent_coef": "temperature α",
 }
+
+
+#: Metrics computed from a logged one. ``continuing/reach_rate``: goal reaches per 1,000 steps in
+#: each logging window, from the running count ``continuing/goal_reaches``; the task's own
+#: performance where ``continuing/avg_reward`` is the penalized learning reward (the action
+#: penalties: on continuing Reacher, +100 per reach, the task's average reward is rate / 10).
+DERIVED_METRICS: dict[str, str] = {"continuing/reach_rate": "continuing/goal_reaches"}
 
 
 def metric_label(metric: str) -> str:
@@ -77,7 +85,16 @@ class Run:
     config: dict[str, Any] = field(default_factory=dict)
 
     def series(self, metric: str) -> tuple[np.ndarray, np.ndarray]:
-        """``(steps, values)`` of a metric, rows where it was logged."""
+        """``(steps, values)`` of a metric, rows where it was logged (a derived metric of
+        :data:`DERIVED_METRICS`: rows where its source was)."""
+        if metric not in self.data and metric in DERIVED_METRICS:
+            steps, counts = self.series(DERIVED_METRICS[metric])
+            previous_steps = np.concatenate([[0.0], steps[:-1]])
+            previous_counts = np.concatenate([[0.0], counts[:-1]])
+            spans = steps - previous_steps
+            keep = spans > 0  # a window logged twice at one step (a resume) has no rate
+            rates = 1000.0 * (counts[keep] - previous_counts[keep]) / spans[keep]
+            return steps[keep], rates
         if metric not in self.data:
             return np.array([]), np.array([])
         values = pd.to_numeric(self.data[metric], errors="coerce").to_numpy(dtype=float)
@@ -134,7 +151,8 @@ def group_runs(runs: Sequence[Run]) -> dict[str, list[Run]]:
 
 
 def _check_metric(runs: Sequence[Run], metric: str) -> None:
-    if not any(metric in r.data for r in runs):
+    source = DERIVED_METRICS.get(metric, metric)
+    if not any(metric in r.data or source in r.data for r in runs):
         columns = sorted({c for r in runs for c in r.data.columns})
         raise ValueError(f"no run logged {metric!r}; logged: {', '.join(columns)}")
 

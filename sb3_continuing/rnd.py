@@ -10,7 +10,7 @@ learned predictor ``f_ψ`` (4 hidden layers). For every sampled mini-batch:
    the batch's rewards **inside the critic target only** (``J^rnd(φᵢ)``);
 3. the predictor takes one Adam step (3e-4) on the masked loss
    ``J(ψ) = Σᵢ mᵢ·l(ψ, s′ᵢ) / max(Σᵢ mᵢ, 1)``, ``l(ψ, s′) = ‖f_ψ(s′) − f̄(s′)‖²/|S|``,
-   ``mᵢ ~ Bernoulli(0.25)``.
+   ``mᵢ ~ Bernoulli(0.25)``, computed on the masked-in samples only (a quarter of the batch).
 
 Two settings of the authors' code (``robot/sim/sac_continuous_action_rnd.py`` of
 ``homayoonfarrahi/embodiment-resets-study``, lines 572–584), ``rnd_kwargs`` keys, off by
@@ -216,13 +216,22 @@ class RND(nn.Module):
         return True
 
     def predictor_loss(self, next_obs: th.Tensor, mask: th.Tensor) -> th.Tensor:
-        """``Σ mᵢ·‖f_ψ(s′ᵢ) − f̄(s′ᵢ)‖²/|S| / max(Σ mᵢ, 1)`` (appendix A.1, J(ψ))."""
-        x = self.obs_stats.normalize(next_obs.reshape(next_obs.shape[0], -1).float())
+        """``Σ mᵢ·‖f_ψ(s′ᵢ) − f̄(s′ᵢ)‖²/|S| / max(Σ mᵢ, 1)`` (appendix A.1, J(ψ)).
+
+        The networks see only the samples with ``mᵢ ≠ 0`` (about ``p^upd`` of the batch): the
+        others add nothing to the loss or its gradient, and skipping them saves three quarters
+        of the predictor's forward and backward passes (the authors' code, after CleanRL's
+        PPO-RND, runs the whole batch and multiplies by the mask; the result is the same).
+        """
+        mask = mask.reshape(-1)
+        weights = mask.to(th.float32)
+        kept = mask != 0
+        rows = next_obs.reshape(next_obs.shape[0], -1)[kept]
+        x = self.obs_stats.normalize(rows.float())
         with th.no_grad():
             target = self.target(x)
         per_sample = (self.predictor(x) - target).square().sum(dim=1) / self.obs_dim
-        mask = mask.reshape(-1).to(per_sample.dtype)
-        return (mask * per_sample).sum() / mask.sum().clamp_min(1.0)
+        return (weights[kept] * per_sample).sum() / weights.sum().clamp_min(1.0)
 
     def train_step(self, next_obs: th.Tensor) -> float:
         """One Adam step of the predictor on a Bernoulli(p^upd) mask of the batch; the loss."""

@@ -164,7 +164,7 @@ def test_update_costs_prints_each_measurement(capsys) -> None:
     result = _load("update_costs").main(argv)
     out = capsys.readouterr().out
     assert "threads=1" in out.splitlines()[0]
-    for key in ("matmul256", "matmul1024", "profile", "adam", "mode", "collect"):
+    for key in ("matmul256", "matmul1024", "profile", "adam", "mode", "collect", "rnd"):
         assert key in result
     ms, gflops = result["matmul256"]
     assert gflops == pytest.approx(2 * 256**3 / (ms / 1e3) / 1e9)  # the two columns agree
@@ -175,6 +175,12 @@ def test_update_costs_prints_each_measurement(capsys) -> None:
     assert set(result["collect"]) == {"SAC", "ContinuingSAC"}
     assert all(us > 0 for us in result["mode"])
     assert "mode switch: SB3's set_training_mode" in out
+    rnd = result["rnd"]
+    assert set(rnd) == {
+        "predictor_quarter_ms", "predictor_whole_ms", "update_rnd_ms", "update_plain_ms"
+    }  # fmt: skip
+    assert all(ms > 0 for ms in rnd.values())
+    assert "masked quarter" in out.splitlines()[-1]
 
 
 def test_speed_adds_sbx_as_a_third_column_where_it_is_installed(capsys) -> None:

@@ -194,3 +194,22 @@ def test_curves_title_says_what_the_lines_are(
     ]
     _assert_texts_inside(figures[0])
     assert [line.get_label() for line in figures[0].axes[0].get_lines()] == [LONG]
+
+
+def test_reach_rate_is_reaches_per_thousand_steps_of_each_window(tmp_path: Path) -> None:
+    path = tmp_path / "run"
+    path.mkdir()
+    pd.DataFrame(
+        {
+            # a window of 2,000 steps, one of 1,000, one logged again at the same step (a resume)
+            "time/total_timesteps": [2000, 3000, 3000, 5000],
+            "continuing/goal_reaches": [4, 4, 4, 10],
+        }
+    ).to_csv(path / "progress.csv", index=False)
+    run = load_run(path)
+    steps, rates = run.series("continuing/reach_rate")
+    assert steps.tolist() == [2000, 3000, 5000]
+    assert rates.tolist() == [2.0, 0.0, 3.0]  # 4 in 2,000; 0 in 1,000; 6 in 2,000
+    out = tmp_path / "fig"
+    assert main([str(path), "--out", str(out), "--metric", "continuing/reach_rate"]) == 0
+    assert (out / "curves_continuing_reach_rate.png").exists()

@@ -115,6 +115,34 @@ def test_claim_tables_and_difference_by_hand(tmp_path: Path, capsys: pytest.Capt
     assert capsys.readouterr().out.strip().splitlines()[13] == whole
 
 
+def test_claim_tables_by_the_reach_rate_of_penalized_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    table = _load()
+    # the learning reward of a penalized run is negative, its reaches are the task's success
+    dirs = [
+        _claim_run(tmp_path / "p0", "penalty", 0, [-1.0] * 4, [0, 50, 100, 150]),
+        _claim_run(tmp_path / "p1", "penalty", 1, [-1.0] * 4, [0, 0, 50, 50]),
+        _claim_run(tmp_path / "n0", "plain", 0, [0.0] * 4, [0, 0, 0, 0]),
+        _claim_run(tmp_path / "n1", "plain", 1, [0.0] * 4, [0, 0, 0, 50]),
+    ]
+    args = ["--claim", "--digits", "3", "--metric", "continuing/reach_rate"]
+    assert table.main([*dirs, *args, "--compare", "penalty", "plain"]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert out[0].startswith("| setting | seed | steps | whole-run continuing/reach_rate |")
+    # seed 0: per 1,000 steps 0, 1, 2, 3 in the four windows of 50,000 -> whole run 1.5, last
+    # quarter 3; 300 reaches; state variance over 200,000 steps (4 + 2 + 1 + 1)/4 = 2
+    assert out[2] == "| penalty | 0 | 200000 | 1.500 | 3.000 | 300.000 | 2.000 |"
+    assert out[3] == "| penalty | 1 | 200000 | 0.500 | 1.000 | 100.000 | 2.000 |"
+    # penalty (1.5, 0.5) − plain (0, 0.25) = 1 − 0.125 = 0.875
+    assert out[11].startswith("whole_run: penalty − plain = 0.875, bootstrap 95% interval [")
+    # without --metric the same runs are read by their (negative) learning reward
+    table.main([*dirs, "--claim", "--digits", "3"])
+    assert capsys.readouterr().out.splitlines()[2] == (
+        "| penalty | 0 | 200000 | -1.000 | -1.000 | 300.000 | 2.000 |"
+    )
+
+
 def test_claim_compare_refuses_a_missing_setting_or_one_run(
     tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:

@@ -111,6 +111,39 @@ def test_predictor_loss_is_the_masked_mean_of_the_appendix() -> None:
     assert float(rnd.predictor_loss(next_obs, th.zeros(6))) == 0.0  # max(Σm, 1)
 
 
+def test_predictor_loss_runs_the_networks_on_the_masked_in_samples_only() -> None:
+    th.manual_seed(0)
+    rnd = RND(obs_dim=3, **SMALL_RND)
+    next_obs = th.randn(8, 3)
+    mask = th.tensor([0, 1, 0, 0, 1, 1, 0, 0], dtype=th.bool)
+    rows: list[int] = []
+    hooks = [
+        net.register_forward_pre_hook(lambda _, args: rows.append(args[0].shape[0]))
+        for net in (rnd.predictor, rnd.target)
+    ]
+    loss = rnd.predictor_loss(next_obs, mask)
+    for hook in hooks:
+        hook.remove()
+    assert rows == [3, 3]  # the target's and the predictor's pass, 3 of the 8 samples each
+    loss.backward()
+    fast = [p.grad.clone() for p in rnd.predictor.parameters()]
+    # the appendix's formula on the whole batch: the same loss and gradient
+    rnd.predictor.zero_grad()
+    x = rnd.obs_stats.normalize(next_obs)
+    per_sample = (rnd.predictor(x) - rnd.target(x)).square().sum(1) / 3
+    full = (per_sample * mask.float()).sum() / 3
+    full.backward()
+    assert float(loss) == pytest.approx(float(full), rel=1e-6)
+    for g_fast, p in zip(fast, rnd.predictor.parameters(), strict=True):
+        th.testing.assert_close(g_fast, p.grad, rtol=1e-5, atol=1e-7)
+    # an empty mask: a zero loss whose gradient is zero (Adam still counts the step)
+    rnd.predictor.zero_grad()
+    empty = rnd.predictor_loss(next_obs, th.zeros(8, dtype=th.bool))
+    empty.backward()
+    assert float(empty) == 0.0
+    assert all(float(p.grad.abs().sum()) == 0.0 for p in rnd.predictor.parameters())
+
+
 def _batch(obs: th.Tensor) -> ReplayBufferSamples:
     n = obs.shape[0]
     return ReplayBufferSamples(obs, th.zeros(n, 1), obs + 1, th.zeros(n, 1), th.ones(n, 1))
