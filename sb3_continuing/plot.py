@@ -15,7 +15,9 @@ algorithm and task), or by the parent folder's name for folders without a config
   (the title says what the lines are: with one run per setting, just that).
 - ``sensitivity``: whole-run average against a swept value (``--x``, a switch or
   hyper-parameter of ``config.yml``), mean over runs with standard-error bars, one line per
-  setting (``--group-by`` splits further, e.g. one line per σ̃).
+  setting (``--group-by`` splits further, e.g. one line per σ̃); settings whose runs have no
+  such value (the baselines with and without resets) are dashed horizontal lines at their mean,
+  shaded by their standard error.
 - ``iqm``: rliable's interquartile mean of the whole-run averages per setting (a dot), with
   stratified-bootstrap 95% confidence intervals (a bar; a setting of one run has none and its
   label says so).
@@ -221,12 +223,15 @@ def plot_sensitivity(
     group_by: str | None = None,
     log_x: bool | None = None,
 ) -> Path:
-    """Whole-run average against a swept value, mean ± standard error over runs."""
+    """Whole-run average against a swept value, mean ± standard error over runs; the settings
+    without the value (the baselines: with and without resets) as horizontal reference lines."""
     _check_metric(runs, metric)
     lines: dict[str, dict[float, list[float]]] = {}
+    references: dict[str, list[float]] = {}
     for run in runs:
         xv = _to_float(run.value_of(x))
         if math.isnan(xv):
+            references.setdefault(run.setting, []).append(run.whole_run_average(metric))
             continue
         base = run.setting.split(f", {x}=")[0]
         if group_by is not None:
@@ -251,6 +256,12 @@ def plot_sensitivity(
         )
         ax.plot(xs, means, marker="o", label=name)
         ax.fill_between(xs, means - sems, means + sems, alpha=0.25)
+    for j, (name, values) in enumerate(references.items()):
+        mean = float(np.nanmean(values))
+        se = float(np.nanstd(values, ddof=1) / np.sqrt(len(values))) if len(values) > 1 else 0.0
+        color = f"C{(len(lines) + j) % 10}"
+        ax.axhline(mean, color=color, linestyle="--", label=f"{name} (no {x})")
+        ax.axhspan(mean - se, mean + se, color=color, alpha=0.12)
     if log_x:
         ax.set_xscale("log")
     ax.set_xlabel(x)

@@ -213,3 +213,30 @@ def test_reach_rate_is_reaches_per_thousand_steps_of_each_window(tmp_path: Path)
     out = tmp_path / "fig"
     assert main([str(path), "--out", str(out), "--metric", "continuing/reach_rate"]) == 0
     assert (out / "curves_continuing_reach_rate.png").exists()
+
+
+def test_sensitivity_draws_the_settings_without_the_value_as_reference_lines(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    swept = [
+        load_run(
+            _fake_run(tmp_path / f"t{tau}_{k}", [tau * 10 + k], f"pen, tau={tau}", {"tau": tau})
+        )
+        for tau in (0.01, 1.0)
+        for k in (0, 1)
+    ]
+    baseline = [load_run(_fake_run(tmp_path / f"b{k}", [3.0 + 2 * k], "no resets")) for k in (0, 1)]
+    figures = _kept_figures(monkeypatch)
+    plot.plot_sensitivity([*swept, *baseline], "continuing/avg_reward", "tau", tmp_path / "s.png")
+    (fig,) = figures
+    ax = fig.axes[0]
+    assert ax.get_xscale() == "log"  # 0.01 .. 1
+    curve, reference = ax.get_lines()
+    assert list(curve.get_xdata()) == [0.01, 1.0]
+    assert list(curve.get_ydata()) == pytest.approx([0.6, 10.5])  # means of 0.1, 1.1; 10, 11
+    assert list(reference.get_ydata()) == [4.0, 4.0]  # the baselines' mean of 3 and 5
+    assert reference.get_linestyle() == "--"
+    (band,) = ax.patches  # mean ± SE: std 1.414 (ddof 1) / sqrt(2) = 1
+    assert (band.get_y(), band.get_y() + band.get_height()) == pytest.approx((3.0, 5.0))
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert legend == ["pen", "no resets (no tau)"]
