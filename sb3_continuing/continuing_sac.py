@@ -419,6 +419,7 @@ class ContinuingSAC(InterventionsMixin, SAC):
             reward_ = vec_normalize.get_original_reward()
         else:
             self._last_original_obs, new_obs_, reward_ = self._last_obs, new_obs, reward
+        task_reward = reward_
         # − τ·‖a‖² (and − τ₁·‖s − c‖²): the reward penalties
         reward_ = self._learning_reward(reward_, buffer_action, self._last_original_obs)
 
@@ -451,7 +452,7 @@ class ContinuingSAC(InterventionsMixin, SAC):
             critic_reward = vec_normalize.normalize_reward(reward_)
         self._average_reward.observe_rewards(critic_reward)
         self._observe_learning_reward(reward_)  # the α̃-toggle's performance periods
-        self.step_metrics.observe(reward_, new_obs_, dones, infos)
+        self.step_metrics.observe(reward_, new_obs_, dones, infos, task_rewards=task_reward)
 
         self._last_obs = new_obs
         if vec_normalize is not None:

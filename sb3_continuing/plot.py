@@ -50,6 +50,7 @@ KINDS: tuple[str, ...] = ("curves", "sensitivity", "iqm")
 #: Axis labels with units for the metrics runs log.
 METRIC_LABELS: dict[str, str] = {
     "continuing/avg_reward": "average reward (per step)",
+    "continuing/avg_task_reward": "average task reward, before penalties (per step)",
     "continuing/avg_original_reward": "average original reward (per step)",
     "continuing/return_original": "return between resets (original reward)",
     "continuing/state_variance": "state variance (summed over dimensions)",

@@ -8,6 +8,8 @@ nothing. :class:`StepMetrics` accumulates per-step statistics in non-overlapping
 key                            value
 ============================== ===========================================================
 ``continuing/avg_reward``      mean learning reward of the window
+``continuing/avg_task_reward`` mean reward of the task itself, before the agent's own reward
+                               penalties (the same as ``avg_reward`` without them)
 ``continuing/avg_original_reward`` mean ``info["original_reward"]`` of the window
 ``continuing/state_variance``  variance of the observations of the window, summed over dims
 ``continuing/state_resets``    state-based resets (``terminated``) so far
@@ -83,10 +85,16 @@ class StepMetrics:
     def _new_window(self) -> None:
         self._w_steps = 0
         self._w_reward = 0.0
+        self._w_task = 0.0
         self._w_original = 0.0
         self._w_obs_sum: np.ndarray | None = None
         self._w_obs_sq: np.ndarray | None = None
         self._w_returns: list[float] = []
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # a run saved before the task-reward column: its open window's sum is the learning one
+        state.setdefault("_w_task", state.get("_w_reward", 0.0))
+        self.__dict__.update(state)
 
     @property
     def online_average_reward(self) -> float:
@@ -99,9 +107,13 @@ class StepMetrics:
         observations: np.ndarray | dict[str, np.ndarray],
         dones: np.ndarray,
         infos: list[dict[str, Any]],
+        task_rewards: np.ndarray | None = None,
     ) -> None:
-        """Add one VecEnv step: rewards, the observations now visited, dones and infos."""
+        """Add one VecEnv step: the learning rewards, the observations now visited, dones and
+        infos; ``task_rewards``: the task's rewards before the agent's penalties (``None``: the
+        learning rewards are the task's)."""
         rewards = np.asarray(rewards, dtype=np.float64).reshape(-1)
+        task = rewards if task_rewards is None else np.asarray(task_rewards, dtype=np.float64)
         original = np.array(
             [float(info.get("original_reward", r)) for r, info in zip(rewards, infos, strict=True)]
         )
@@ -116,6 +128,7 @@ class StepMetrics:
         self.total_steps += rewards.size
         self._w_steps += rewards.size
         self._w_reward += float(rewards.sum())
+        self._w_task += float(task.sum())
         self._w_original += float(original.sum())
         state = flat_state(observations, self.n_envs)
         if self._w_obs_sum is None or self._w_obs_sq is None:
@@ -133,6 +146,7 @@ class StepMetrics:
         n = max(self._w_steps, 1)
         summary = {
             "continuing/avg_reward": self._w_reward / n,
+            "continuing/avg_task_reward": self._w_task / n,
             "continuing/avg_original_reward": self._w_original / n,
             "continuing/state_resets": float(self.state_resets),
             "continuing/time_resets": float(self.time_resets),

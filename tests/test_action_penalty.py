@@ -70,8 +70,11 @@ def test_keyword_penalizes_stored_rewards_and_r_bar_follows_them() -> None:
     for r in buf.rewards[:30, 0]:
         r_bar = 0.9 * r_bar + 0.1 * float(r)
     assert model.r_bar == pytest.approx(r_bar, rel=1e-6)
-    # the logged learning reward is the penalized one
+    # the logged learning reward is the penalized one; the task's reward stays 1 per step
     assert model.step_metrics.total_reward == pytest.approx(float(expected.sum()), rel=1e-5)
+    window = model.step_metrics.window_summary()  # steps 1..30 of a 1,000-step window
+    assert window["continuing/avg_task_reward"] == pytest.approx(1.0)
+    assert window["continuing/avg_reward"] == pytest.approx(float(expected.mean()), rel=1e-5)
 
 
 def test_wrapper_and_keyword_give_the_same_rewards() -> None:

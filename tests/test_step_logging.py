@@ -18,6 +18,7 @@ from sb3_continuing.step_metrics import StepMetrics
 
 KEYS = [
     "continuing/avg_reward",
+    "continuing/avg_task_reward",
     "continuing/avg_original_reward",
     "continuing/r_bar",
     "continuing/state_variance",
@@ -95,6 +96,7 @@ def test_window_averages_are_computed_by_hand() -> None:
         metrics.observe(np.array([r]), o, np.array([d]), [info])
     summary = metrics.window_summary()
     assert summary["continuing/avg_reward"] == pytest.approx(3.0)
+    assert summary["continuing/avg_task_reward"] == pytest.approx(3.0)  # no penalty given
     assert summary["continuing/avg_original_reward"] == pytest.approx(20.0)
     # variance of (0, 2, 4) is 8/3, of (1, 1, 4) is 2: summed 14/3
     assert summary["continuing/state_variance"] == pytest.approx(14 / 3)
@@ -103,6 +105,24 @@ def test_window_averages_are_computed_by_hand() -> None:
     assert summary["continuing/goal_reaches"] == 1
     assert summary["continuing/return_original"] == pytest.approx(30.0)  # 10 + 20 before the reset
     assert metrics.online_average_reward == pytest.approx(3.0)
+
+
+def test_task_rewards_before_the_penalties_have_their_own_column() -> None:
+    metrics = StepMetrics(n_envs=1)
+    for learning, task in ((0.5, 1.0), (-1.0, 0.0), (99.0, 100.0)):
+        metrics.observe(
+            np.array([learning]), np.zeros((1, 2)), np.array([False]), [{}], np.array([task])
+        )
+    summary = metrics.window_summary()
+    assert summary["continuing/avg_reward"] == pytest.approx(98.5 / 3)
+    assert summary["continuing/avg_task_reward"] == pytest.approx(101.0 / 3)
+    # a StepMetrics pickled before the column existed: its open window's task sum is the
+    # learning one
+    state = metrics.__dict__.copy()
+    del state["_w_task"]
+    old = StepMetrics.__new__(StepMetrics)
+    old.__setstate__(state)
+    assert old.window_summary()["continuing/avg_task_reward"] == pytest.approx(98.5 / 3)
 
 
 def test_return_between_state_based_resets_and_counts() -> None:
