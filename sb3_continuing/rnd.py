@@ -221,7 +221,8 @@ class RND(nn.Module):
         The networks see only the samples with ``mᵢ ≠ 0`` (about ``p^upd`` of the batch): the
         others add nothing to the loss or its gradient, and skipping them saves three quarters
         of the predictor's forward and backward passes (the authors' code, after CleanRL's
-        PPO-RND, runs the whole batch and multiplies by the mask; the result is the same).
+        PPO-RND, runs the whole batch and multiplies by the mask: the same loss and gradient, up
+        to the order of floating-point sums).
         """
         mask = mask.reshape(-1)
         weights = mask.to(th.float32)
