@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_continuing.plot import Run, group_runs, load_run
+from sb3_continuing.plot import Run, check_metric, group_runs, load_run
 
 WALL_KEY = "time/time_elapsed"
 
@@ -259,6 +259,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     args = p.parse_args(argv)
     runs = [load_run(d) for d in args.run_dirs]
+    try:
+        check_metric(runs, args.metric)
+    except ValueError as exc:
+        print(f"repro_table: {exc}", file=sys.stderr)
+        return 2
     if args.claim:
         summaries = [
             summarize(truncated(r, args.first), args.variance_steps, args.metric) for r in runs

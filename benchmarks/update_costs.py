@@ -19,9 +19,10 @@ Prints, for the torch thread count in use:
   the same policy (three calls per step, two of them switches);
 - ``collect``: milliseconds per environment step of SB3's ``SAC`` and of ContinuingSAC with
   training switched off (acting, ``env.step``, storing, logging);
-- ``rnd``: milliseconds of RND's predictor step (loss, backward, Adam) on its Bernoulli(0.25)
-  quarter of a 256-sample batch, as it trains, against the same step on all 256 samples (an
-  all-ones mask: what the step cost before it skipped the masked-out samples); and of one
+- ``rnd``: milliseconds of RND's predictor step (``RND.train_step``: mask, loss, backward,
+  Adam) on its Bernoulli(0.25) quarter of a 256-sample batch, as it trains, against the same
+  step on all 256 samples (``update_proportion=1``: what the step cost before it skipped the
+  masked-out samples); and of one
   ``ContinuingSAC.train(1, 256)`` with RND (``rnd_coef=1``) against the same update without.
 """
 
@@ -165,22 +166,11 @@ def rnd_costs(env_id: str, calls: int) -> dict[str, float]:
     rnd = with_rnd.rnd
     assert rnd is not None
     obs = th.as_tensor(with_rnd.replay_buffer.sample(256).next_observations)  # type: ignore[union-attr]
-    gen = th.Generator().manual_seed(0)
-
-    def predictor_step(everything: bool) -> None:
-        if everything:
-            mask = th.ones(obs.shape[0], dtype=th.bool)
-        else:
-            mask = th.rand(obs.shape[0], generator=gen) < rnd.update_proportion
-        loss = rnd.predictor_loss(obs, mask)
-        rnd.optimizer.zero_grad()
-        loss.backward()
-        rnd.optimizer.step()
-
-    out = {
-        "predictor_quarter_ms": 1e3 * median_seconds(lambda: predictor_step(False), calls),
-        "predictor_whole_ms": 1e3 * median_seconds(lambda: predictor_step(True), calls),
-    }
+    out = {"predictor_quarter_ms": 1e3 * median_seconds(lambda: rnd.train_step(obs), calls)}
+    quarter = rnd.update_proportion
+    rnd.update_proportion = 1.0  # every sample masked in: the whole batch
+    out["predictor_whole_ms"] = 1e3 * median_seconds(lambda: rnd.train_step(obs), calls)
+    rnd.update_proportion = quarter
     plain = build(env_id, warm=True)
     out["update_rnd_ms"] = 1e3 * median_seconds(lambda: with_rnd.train(1, 256), calls)
     out["update_plain_ms"] = 1e3 * median_seconds(lambda: plain.train(1, 256), calls)

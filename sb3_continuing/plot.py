@@ -153,7 +153,9 @@ def group_runs(runs: Sequence[Run]) -> dict[str, list[Run]]:
     return groups
 
 
-def _check_metric(runs: Sequence[Run], metric: str) -> None:
+def check_metric(runs: Sequence[Run], metric: str) -> None:
+    """Raise ``ValueError`` naming the logged columns when no run logged ``metric`` (nor, for
+    a derived metric, its source)."""
     source = DERIVED_METRICS.get(metric, metric)
     if not any(metric in r.data or source in r.data for r in runs):
         columns = sorted({c for r in runs for c in r.data.columns})
@@ -183,7 +185,7 @@ def plot_curves(runs: Sequence[Run], metric: str, out: Path, title: str = "") ->
 
     The title says what the lines are: with one run per setting there is no median to pick.
     """
-    _check_metric(runs, metric)
+    check_metric(runs, metric)
     fig, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     groups = group_runs(runs)
@@ -226,7 +228,7 @@ def plot_sensitivity(
 ) -> Path:
     """Whole-run average against a swept value, mean ± standard error over runs; the settings
     without the value (the baselines: with and without resets) as horizontal reference lines."""
-    _check_metric(runs, metric)
+    check_metric(runs, metric)
     lines: dict[str, dict[float, list[float]]] = {}
     references: dict[str, list[float]] = {}
     for run in runs:
@@ -308,7 +310,7 @@ def plot_iqm(runs: Sequence[Run], metric: str, out: Path, reps: int = 2000) -> P
     single run (no interval to bootstrap) keeps its mark and says so. The x range always leaves
     a margin around every interval, and the title is the figure's, above long setting names.
     """
-    _check_metric(runs, metric)
+    check_metric(runs, metric)
     estimates = iqm_scores(runs, metric, reps=reps)
     counts = {setting: len(group) for setting, group in group_runs(runs).items()}
     names = list(estimates)

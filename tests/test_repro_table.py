@@ -155,6 +155,12 @@ def test_claim_compare_refuses_a_missing_setting_or_one_run(
     assert "no setting 'plain'; settings: noreset, reset" in capsys.readouterr().err
     assert table.main([*dirs, "--claim", "--compare", "reset", "noreset"]) == 2
     assert "needs at least two runs per setting, got 1 and 1" in capsys.readouterr().err
+    for mode in (["--claim"], []):  # a metric no run logged: one line, no table of NaNs
+        assert table.main([*dirs, *mode, "--metric", "continuing/nope"]) == 2
+        captured = capsys.readouterr()
+        assert captured.out == ""
+        assert captured.err.count("\n") == 1
+        assert "no run logged 'continuing/nope'; logged: continuing/avg_reward" in captured.err
 
 
 def test_benchmarks_md_tables_rebuild_from_the_committed_results(
