@@ -169,8 +169,10 @@ def rnd_costs(env_id: str, calls: int) -> dict[str, float]:
     out = {"predictor_quarter_ms": 1e3 * median_seconds(lambda: rnd.train_step(obs), calls)}
     quarter = rnd.update_proportion
     rnd.update_proportion = 1.0  # every sample masked in: the whole batch
-    out["predictor_whole_ms"] = 1e3 * median_seconds(lambda: rnd.train_step(obs), calls)
-    rnd.update_proportion = quarter
+    try:
+        out["predictor_whole_ms"] = 1e3 * median_seconds(lambda: rnd.train_step(obs), calls)
+    finally:
+        rnd.update_proportion = quarter  # the update timed next runs RND as configured
     plain = build(env_id, warm=True)
     out["update_rnd_ms"] = 1e3 * median_seconds(lambda: with_rnd.train(1, 256), calls)
     out["update_plain_ms"] = 1e3 * median_seconds(lambda: plain.train(1, 256), calls)

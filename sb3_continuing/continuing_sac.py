@@ -343,6 +343,12 @@ class ContinuingSAC(InterventionsMixin, SAC):
         return self.step_metrics.online_average_reward
 
     @property
+    def online_average_task_reward(self) -> float:
+        """Mean task reward over every step of this run so far, before the agent's own reward
+        penalties (the same as :attr:`online_average_reward` without them)."""
+        return self.step_metrics.online_average_task_reward
+
+    @property
     def last_window(self) -> dict[str, float]:
         """The values of the last logged window (``continuing/*`` keys and ``"step"``)."""
         return self.step_metrics.last_window

@@ -52,6 +52,7 @@ from sb3_continuing.population import (
     _defaults,
     check_population_keywords,
 )
+from sb3_continuing.step_metrics import online_objective
 from sb3_continuing.trials import (
     StorageWait,
     TrialInterrupted,
@@ -456,16 +457,22 @@ class _Signals:
 
 
 def train_population(
-    points: list[Point], storage: Any, heartbeat_interval: float | None, interval_steps: int
+    points: list[Point],
+    storage: Any,
+    heartbeat_interval: float | None,
+    interval_steps: int,
+    objective: str = "avg_reward",
 ) -> list[float | None]:
-    """Train the points as one population into their run folders; each agent's online average
-    reward (None for one that its trial's pruner stopped: it left the population, re-stacked
-    without it, and its trial was told ``PRUNED`` then).
+    """Train the points as one population into their run folders; each agent's online
+    ``objective`` (None for one that its trial's pruner stopped: it left the population,
+    re-stacked without it, and its trial was told ``PRUNED`` then).
 
     :param points: points that can share a population (see :func:`take_population`).
     :param storage: the study's storage (the leases).
     :param heartbeat_interval: seconds between lease checks (None: none).
     :param interval_steps: steps between checkpoints (0: only at the end and on a signal).
+    :param objective: what each agent reports to its trial and returns
+        (:data:`~sb3_continuing.step_metrics.ONLINE_OBJECTIVES`).
     :raises TrialInterrupted: when SIGINT / SIGTERM stopped it after every agent's checkpoint.
     :raises TrialLost: when another worker took one of the trials over.
     :raises NotStackable: when ``ContinuingSACPopulation`` refuses the agents (before anything
@@ -557,7 +564,7 @@ def train_population(
             if point.report is None or step <= reported.get(point.folder, -1.0):
                 return True
             reported[point.folder] = step
-            return point.report(int(step), float(agent.online_average_reward))
+            return point.report(int(step), online_objective(agent, objective))
 
         def drop(pruned: list[int]) -> None:
             """Pruned agents leave the population; their trials are told pruned now."""
@@ -630,7 +637,9 @@ def train_population(
                 env = agent.get_env()
                 if env is not None:
                     env.close()
-    values = {p.folder: population.agents[k].online_average_reward for k, p in enumerate(active)}
+    values = {
+        p.folder: online_objective(population.agents[k], objective) for k, p in enumerate(active)
+    }
     return [values.get(p.folder) for p in points]
 
 
@@ -670,7 +679,11 @@ def run_group(spec: Any, points: PointSource, study: optuna.Study, group: list[P
         point.trial.set_user_attr("run_dir", str(point.folder))
     try:
         values = train_population(
-            group, study._storage, spec.heartbeat_interval, spec.checkpoint_interval_steps
+            group,
+            study._storage,
+            spec.heartbeat_interval,
+            spec.checkpoint_interval_steps,
+            spec.objective,
         )
     except NotStackable:  # nothing was written: each runs alone, as without the flag
         outcomes: list[str] = []

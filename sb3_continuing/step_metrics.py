@@ -19,6 +19,11 @@ key                            value
                                window (absent if none did)
 ============================== ===========================================================
 
+Over the whole run it keeps the two online objectives that sweeps and tuning maximize
+(:data:`ONLINE_OBJECTIVES`, ``--objective``): the mean learning reward of every step so far
+(``avg_reward``) and the mean task reward, before the agent's own penalties
+(``avg_task_reward``; the same number without penalties).
+
 :class:`~sb3_continuing.ContinuingSAC` feeds it from the transitions it stores;
 :class:`ContinuingMetricsCallback` gives plain SB3 algorithms (the episodic baseline) the same
 logging from a callback.
@@ -32,6 +37,25 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Logger
+
+#: The online objectives of a run (``--objective`` of the sweep and tuning commands): name →
+#: the property of :class:`StepMetrics` (and of the model) that holds its whole-run value.
+ONLINE_OBJECTIVES = {
+    "avg_reward": "online_average_reward",
+    "avg_task_reward": "online_average_task_reward",
+}
+
+
+def online_objective(source: Any, name: str) -> float:
+    """The whole-run value of objective ``name`` of ``source`` (a :class:`StepMetrics`, a
+    :class:`~sb3_continuing.ContinuingSAC` or a :class:`ContinuingMetricsCallback`).
+
+    :raises ValueError: for a name not in :data:`ONLINE_OBJECTIVES` (naming them).
+    """
+    if name not in ONLINE_OBJECTIVES:
+        accepted = ", ".join(ONLINE_OBJECTIVES)
+        raise ValueError(f"unknown objective {name!r}; choose one of {accepted}")
+    return float(getattr(source, ONLINE_OBJECTIVES[name]))
 
 
 def flat_state(observations: np.ndarray | dict[str, np.ndarray], n_envs: int) -> np.ndarray:
@@ -77,6 +101,7 @@ class StepMetrics:
         self.goal_reaches = 0
         self.has_goal = False
         self.total_reward = 0.0
+        self.total_task_reward = 0.0
         self.total_steps = 0
         self._return_original = np.zeros(n_envs)
         self.last_window: dict[str, float] = {}
@@ -92,14 +117,21 @@ class StepMetrics:
         self._w_returns: list[float] = []
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        # a run saved before the task-reward column: its open window's sum is the learning one
+        # a run saved before the task-reward column: its sums are the learning ones
         state.setdefault("_w_task", state.get("_w_reward", 0.0))
+        state.setdefault("total_task_reward", state.get("total_reward", 0.0))
         self.__dict__.update(state)
 
     @property
     def online_average_reward(self) -> float:
         """Mean learning reward over every step so far (the online performance of the run)."""
         return self.total_reward / self.total_steps if self.total_steps else 0.0
+
+    @property
+    def online_average_task_reward(self) -> float:
+        """Mean task reward over every step so far, before the agent's own reward penalties
+        (``continuing/avg_task_reward`` over the whole run)."""
+        return self.total_task_reward / self.total_steps if self.total_steps else 0.0
 
     def observe(
         self,
@@ -125,6 +157,7 @@ class StepMetrics:
                 self.has_goal = True
                 self.goal_reaches += int(bool(info["goal_reached"]))
         self.total_reward += float(rewards.sum())
+        self.total_task_reward += float(task.sum())
         self.total_steps += rewards.size
         self._w_steps += rewards.size
         self._w_reward += float(rewards.sum())
@@ -203,6 +236,10 @@ class ContinuingMetricsCallback(BaseCallback):
     @property
     def online_average_reward(self) -> float:
         return self.metrics.online_average_reward
+
+    @property
+    def online_average_task_reward(self) -> float:
+        return self.metrics.online_average_task_reward
 
     @property
     def last_window(self) -> dict[str, float]:

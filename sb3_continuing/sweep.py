@@ -42,7 +42,9 @@ resumes from its checkpoint; a point whose run raised is retried from the start,
 ``--max-retries`` (default 1) times per run of the command, and what is still left is printed
 at the end (``left: setting=... seed=... failed: <error>``) and retried by the next run.
 Every finished trial prints a line (setting, seed, ``avg_reward``, time, host, how many are
-left), with a progress bar on a terminal. The lifecycle is :mod:`sb3_continuing.trials`.
+left), with a progress bar on a terminal. A trial's value is the run's online average reward;
+``--objective avg_task_reward`` makes it the task's, before the agent's reward penalties. The
+lifecycle is :mod:`sb3_continuing.trials`.
 
 Many machines
 -------------
@@ -98,6 +100,7 @@ from optuna.trial import FrozenTrial, TrialState
 
 from sb3_continuing.cli import ArgumentParser, run_main, script_command, wants_verbose
 from sb3_continuing.config import BUDGETS, Experiment, load_experiment
+from sb3_continuing.step_metrics import ONLINE_OBJECTIVES
 from sb3_continuing.trials import (
     Reporter,
     RetryStale,
@@ -117,7 +120,8 @@ DEFAULT_GRACE_S = 60
 DEFAULT_MAX_RETRIES = 1
 #: Steps between the checkpoints of a trial's run (as the training command).
 DEFAULT_CHECKPOINT_INTERVAL = 10_000
-#: The objective's name in the study (``optuna-dashboard`` shows it instead of "Objective 0").
+#: The default objective's name in the study (``optuna-dashboard`` shows it instead of
+#: "Objective 0"); ``--objective`` picks another of ONLINE_OBJECTIVES.
 METRIC_NAME = "avg_reward"
 
 
@@ -257,12 +261,22 @@ def dashboard_command(url: str) -> str:
     return f"{exe} {bare}{note}"
 
 
-def label_objective(study: optuna.Study) -> None:
-    """Name the study's objective :data:`METRIC_NAME` (once; Optuna calls it experimental)."""
+def label_objective(study: optuna.Study, name: str = METRIC_NAME) -> None:
+    """Name the study's objective ``name`` (once; Optuna calls it experimental).
+
+    :raises ValueError: when the study already maximizes another objective (its trials' values
+        would mix the two).
+    """
     if study.metric_names is None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            study.set_metric_names([METRIC_NAME])
+            study.set_metric_names([name])
+    elif study.metric_names != [name]:
+        (kept,) = study.metric_names
+        raise ValueError(
+            f"study {study.study_name!r} maximizes {kept}, not {name}: run it with "
+            f"--objective {kept}, or give this objective another --study-name"
+        )
 
 
 # ------------------------------------------------------------------------------ the grid
@@ -284,6 +298,8 @@ class SweepSpec:
     preset: str | None = None  # replaces the experiment file's preset
     #: points trained together as one population (:mod:`sb3_continuing.population_sweep`).
     agents_per_process: int = 1
+    #: what a trial's value is (:data:`~sb3_continuing.step_metrics.ONLINE_OBJECTIVES`)
+    objective: str = METRIC_NAME
 
 
 def select_settings(exp: Experiment, patterns: Sequence[str]) -> Experiment:
@@ -349,7 +365,7 @@ def create_sweep_study(spec: SweepSpec, exp: Experiment) -> optuna.Study:
         direction="maximize",
         load_if_exists=True,
     )
-    label_objective(study)
+    label_objective(study, spec.objective)
     grid = [list(p) for p in exp.grid()]
     existing = study.user_attrs.get("grid")
     if existing is None:
@@ -476,7 +492,7 @@ def run_point(spec: SweepSpec, exp: Experiment, trial: optuna.Trial, callbacks: 
     folder = run_dir_of(spec.log_dir, setting, seed)
     config = exp.run_config(setting, seed)
     result = train_in_folder(trial, spec, config, folder, callbacks=callbacks)
-    return float(result.online_average_reward)
+    return result.objective(spec.objective)
 
 
 def describe_point(trial: FrozenTrial) -> str:
@@ -485,14 +501,14 @@ def describe_point(trial: FrozenTrial) -> str:
     return f"setting={key[0]} seed={key[1]}" if key else "(no point yet)"
 
 
-def reporter(exp: Experiment, max_retries: int) -> Reporter:
+def reporter(exp: Experiment, max_retries: int, metric: str = METRIC_NAME) -> Reporter:
     """The progress lines and bar of a sweep (finished = points complete)."""
     n_points = len(exp.grid())
 
     def finished(trials: list[FrozenTrial]) -> int:
         return len({point_of(t) for t in trials if t.state == TrialState.COMPLETE} - {None})
 
-    return Reporter(n_points, describe_point, finished, max_retries)
+    return Reporter(n_points, describe_point, finished, max_retries, metric)
 
 
 def open_study(spec: SweepSpec, exp: Experiment) -> optuna.Study:
@@ -598,7 +614,7 @@ def run_sweep(spec: SweepSpec, n_jobs: int = 1, progress: bool = False) -> GridS
     study = create_sweep_study(spec, exp)
     n_points = len(exp.grid())
     revive(study, point_of, grid_status(study, n_points).complete)
-    report = reporter(exp, spec.max_retries) if progress else None
+    report = reporter(exp, spec.max_retries, spec.objective) if progress else None
     if report is not None:
         report.start(study.get_trials(deepcopy=False))
     stopped = False
@@ -714,6 +730,13 @@ def build_parser() -> ArgumentParser:
         help="train up to K points that share task and network shape as one population "
         "(sb3_continuing.population_sweep; default 1: one run at a time)",
     )
+    p.add_argument(
+        "--objective",
+        default=METRIC_NAME,
+        choices=list(ONLINE_OBJECTIVES),
+        help="a trial's value: the mean learning reward of the run (avg_reward, the default) "
+        "or its task reward before the agent's reward penalties (avg_task_reward)",
+    )
     p.add_argument("--verbose", action="store_true", help="tracebacks for errors")
     return p
 
@@ -750,6 +773,7 @@ def spec_from_args(args: Any) -> SweepSpec:
         poll_s=min(1.0, args.heartbeat_interval),
         settings=patterns,
         preset=args.preset,
+        objective=args.objective,
     )
 
 

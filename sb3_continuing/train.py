@@ -66,6 +66,7 @@ from sb3_continuing.config import (
     parse_hyperparams_overrides,
     policy_for_space,
 )
+from sb3_continuing.step_metrics import StepMetrics, online_objective
 
 PROG = "python -m sb3_continuing.train"
 TUNE_PROG = "python -m sb3_continuing.tune"
@@ -78,7 +79,7 @@ LOG_FORMATS_QUIET: tuple[str, ...] = ("csv", "tensorboard")
 #: Steps between checkpoints of the training command (``--checkpoint-interval-steps``).
 DEFAULT_CHECKPOINT_INTERVAL = 10_000
 
-#: ``on_window(step, online_average_reward) -> keep_going`` hook called after each window.
+#: ``on_window(step, online objective so far) -> keep_going`` hook called after each window.
 WindowHook = Callable[[int, float], bool]
 
 
@@ -88,6 +89,8 @@ class RunResult:
 
     :param run_dir: the run folder.
     :param online_average_reward: mean learning reward over every step of the run.
+    :param online_average_task_reward: mean task reward over every step of the run, before the
+        agent's own reward penalties.
     :param last_window: the last logged window's values (with ``"step"``).
     :param num_timesteps: steps taken.
     :param stopped: True if ``on_window`` stopped the run early.
@@ -103,6 +106,12 @@ class RunResult:
     stopped: bool = False
     model: BaseAlgorithm | None = field(default=None, repr=False)
     interrupted: str | None = None
+    online_average_task_reward: float = float("nan")
+
+    def objective(self, name: str = "avg_reward") -> float:
+        """The run's online objective ``name``
+        (:data:`~sb3_continuing.step_metrics.ONLINE_OBJECTIVES`)."""
+        return online_objective(self, name)
 
 
 def next_run_dir(parent: str | Path, name: str) -> Path:
@@ -208,12 +217,16 @@ def build_model(
 
 
 class _WindowWatcher(BaseCallback):
-    """Calls ``on_window`` whenever a new logging window has been recorded."""
+    """Calls ``on_window`` with the online ``objective`` whenever a new logging window has been
+    recorded."""
 
-    def __init__(self, source: Callable[[], Any], on_window: WindowHook) -> None:
+    def __init__(
+        self, source: Callable[[], Any], on_window: WindowHook, objective: str = "avg_reward"
+    ) -> None:
         super().__init__()
         self._source = source
         self._on_window = on_window
+        self._objective = objective
         self._last_step = -1.0
         self.stopped = False
 
@@ -223,14 +236,14 @@ class _WindowWatcher(BaseCallback):
         step = metrics.last_window.get("step", -1.0)
         if step > self._last_step:
             self._last_step = step
-            self._on_window(int(step), float(metrics.online_average_reward))
+            self._on_window(int(step), online_objective(metrics, self._objective))
 
     def _on_step(self) -> bool:
         metrics = self._source()
         step = metrics.last_window.get("step", -1.0)
         if step > self._last_step:
             self._last_step = step
-            if not self._on_window(int(step), float(metrics.online_average_reward)):
+            if not self._on_window(int(step), online_objective(metrics, self._objective)):
                 self.stopped = True
                 return False
         return True
@@ -282,6 +295,7 @@ def run_experiment(
     video_every: int | None = None,
     callbacks: Sequence[BaseCallback] = (),
     on_window: WindowHook | None = None,
+    objective: str = "avg_reward",
     log_formats: Sequence[str] = LOG_FORMATS_QUIET,
     save_model: bool = True,
     verbose: int = 0,
@@ -309,6 +323,8 @@ def run_experiment(
     :param callbacks: further callbacks (e.g. a checkpointer).
     :param on_window: called after every logging window with ``(step, online average so
         far)``; returning False stops the run (the tuner's pruning hook).
+    :param objective: what ``on_window`` is given: ``"avg_reward"`` (the learning reward) or
+        ``"avg_task_reward"`` (the task's, before the agent's reward penalties).
     :param log_formats: SB3 logger formats.
     :param save_model: write ``model.zip`` at the end.
     :param verbose: SB3 verbosity.
@@ -331,6 +347,7 @@ def run_experiment(
     """
     if config.n_timesteps <= 0:
         raise ValueError(f"n_timesteps must be positive, got {config.n_timesteps}")
+    online_objective(StepMetrics(), objective)  # an unknown name fails here, not after a window
     if config.seed is None:
         config.seed = int(np.random.SeedSequence().generate_state(1)[0] % (2**31 - 1))
     folder = (
@@ -374,7 +391,7 @@ def run_experiment(
     start = time.time()
     try:  # from here on the model's logger and env are open: closed in finally
         write_run_files(config, folder, model)
-        parts = _RunCallbacks(config, folder, model, callbacks, video_every, on_window)
+        parts = _RunCallbacks(config, folder, model, callbacks, video_every, on_window, objective)
         metrics, watcher = parts.metrics, parts.watcher
         if checkpoint_interval_steps is not None or resume is not None:
             from sb3_continuing.checkpoint import CheckpointCallback
@@ -417,6 +434,7 @@ def run_experiment(
     result = RunResult(
         run_dir=folder,
         online_average_reward=float(metrics.online_average_reward),
+        online_average_task_reward=float(metrics.online_average_task_reward),
         last_window=dict(metrics.last_window),
         num_timesteps=steps,
         stopped=bool(watcher is not None and watcher.stopped),
@@ -443,6 +461,7 @@ class _RunCallbacks:
         callbacks: Sequence[BaseCallback],
         video_every: int | None,
         on_window: WindowHook | None,
+        objective: str = "avg_reward",
     ) -> None:
         self.callbacks: list[BaseCallback] = []
         self.metrics: Any = model
@@ -461,7 +480,7 @@ class _RunCallbacks:
         self.callbacks += list(callbacks)
         self.watcher: _WindowWatcher | None = None
         if on_window is not None:
-            self.watcher = _WindowWatcher(lambda: self.metrics, on_window)
+            self.watcher = _WindowWatcher(lambda: self.metrics, on_window, objective)
             self.callbacks.append(self.watcher)
 
 

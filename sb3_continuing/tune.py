@@ -7,10 +7,14 @@
     optuna-dashboard sqlite:///tune.db
 
 The objective is the run's online performance: the mean learning reward over every step of
-the run (``model.online_average_reward``), not an episodic evaluation return. It is reported
-to the trial after every logging window (``trial.report(online average so far, step)``) so
-that the median pruner (``--pruner median``, the default) can stop poor trials early; a pruned
-trial keeps its run folder up to the step it reached.
+the run (``model.online_average_reward``), not an episodic evaluation return. With
+``--objective avg_task_reward`` it is the mean reward of the task itself, before the agent's
+own reward penalties (``model.online_average_task_reward``): τ's penalty is part of the
+learning reward, so on the default objective each τ is also marked down for the penalty it
+adds. The objective is reported to the trial after every logging window
+(``trial.report(online objective so far, step)``) so that the median pruner (``--pruner
+median``, the default) can stop poor trials early; a pruned trial keeps its run folder up to
+the step it reached.
 
 Search spaces (:data:`TUNE_PARAMS`, the one converter table; each parameter reaches the model
 through the experiment switch of the same name in :data:`sb3_continuing.config.SWITCHES`):
@@ -32,7 +36,9 @@ of dead workers' trials work as in :mod:`sb3_continuing.sweep`. Each trial's run
 the same command again resumes the interrupted trial, and retries a failed one
 (``--max-retries``, default 1): a retry keeps the first attempt's run folder and seed
 (:mod:`sb3_continuing.trials`). A line per finished trial shows its values, ``avg_reward``
-(the objective's name in the study and the dashboard) and time.
+(the objective's name in the study and the dashboard; ``avg_task_reward`` with that
+objective) and time. A study keeps the objective it was created with: the other one is
+refused with a one-line error (its values would mix the two).
 """
 
 from __future__ import annotations
@@ -60,11 +66,13 @@ from sb3_continuing.config import (
     parse_hyperparams_overrides,
     switch_kwargs,
 )
+from sb3_continuing.step_metrics import ONLINE_OBJECTIVES
 from sb3_continuing.sweep import (
     DEFAULT_CHECKPOINT_INTERVAL,
     DEFAULT_GRACE_S,
     DEFAULT_HEARTBEAT_S,
     DEFAULT_MAX_RETRIES,
+    METRIC_NAME,
     _GridSampler,
     dashboard_command,
     label_objective,
@@ -147,6 +155,8 @@ class TuneSpec:
     #: trials trained together as one population (``--sampler grid`` only)
     agents_per_process: int = 1
     poll_s: float = 1.0
+    #: what a trial's value is (:data:`~sb3_continuing.step_metrics.ONLINE_OBJECTIVES`)
+    objective: str = METRIC_NAME
 
 
 def grid_space(params: Sequence[str]) -> dict[str, list[float]]:
@@ -187,7 +197,7 @@ def _study(spec: TuneSpec, create: bool) -> optuna.Study:
             direction="maximize",
             load_if_exists=True,
         )
-        label_objective(study)
+        label_objective(study, spec.objective)
         return study
     return optuna.load_study(
         study_name=spec.study_name, storage=storage, sampler=_sampler(spec), pruner=_pruner(spec)
@@ -286,7 +296,7 @@ def _work_population(spec: TuneSpec, n_trials: int, progress: Reporter | None) -
 
 
 def make_objective(spec: TuneSpec) -> Any:
-    """The study's objective: train one run and return its online average reward.
+    """The study's objective: train one run and return its online ``spec.objective``.
 
     A retry (of an interrupted, dead or failed trial) keeps the first trial's run folder and
     seed; after an interruption or a dead worker it continues from the folder's newest
@@ -295,10 +305,18 @@ def make_objective(spec: TuneSpec) -> Any:
     def objective(trial: optuna.Trial, callbacks: list[Any]) -> float:
         config, folder = trial_run(spec, trial)
         report = pruning_report(trial)
-        result = train_in_folder(trial, spec, config, folder, on_window=report, callbacks=callbacks)
+        result = train_in_folder(
+            trial,
+            spec,
+            config,
+            folder,
+            on_window=report,
+            objective=spec.objective,
+            callbacks=callbacks,
+        )
         if result.stopped:
             raise optuna.TrialPruned(f"pruned at step {result.num_timesteps}")
-        return result.online_average_reward
+        return result.objective(spec.objective)
 
     return objective
 
@@ -416,7 +434,11 @@ def run_tuning(spec: TuneSpec, n_jobs: int = 1, progress: bool = False) -> optun
     n_trials = default_n_trials(spec)
     trials = study.get_trials(deepcopy=False)
     revive(study, chain_of, {chain_of(t) for t in trials if t.state != TrialState.FAIL})
-    report = Reporter(n_trials, describe_trial, _finished, spec.max_retries) if progress else None
+    report = (
+        Reporter(n_trials, describe_trial, _finished, spec.max_retries, spec.objective)
+        if progress
+        else None
+    )
     if report is not None:
         report.start(study.get_trials(deepcopy=False))
     interrupted = False
@@ -513,6 +535,13 @@ def build_parser() -> ArgumentParser:
         help="with --sampler grid: train up to K trials that share task and network shape as "
         "one population (no pruning inside a population; default 1: one run at a time)",
     )
+    p.add_argument(
+        "--objective",
+        default=METRIC_NAME,
+        choices=list(ONLINE_OBJECTIVES),
+        help="what a trial maximizes: the run's mean learning reward (avg_reward, the default) "
+        "or its task reward before the agent's reward penalties (avg_task_reward)",
+    )
     p.add_argument("--verbose", action="store_true", help="tracebacks for errors")
     return p
 
@@ -555,6 +584,7 @@ def spec_from_args(args: Any) -> TuneSpec:
         max_retries=args.max_retries,
         checkpoint_interval_steps=args.checkpoint_interval_steps,
         agents_per_process=args.agents_per_process,
+        objective=args.objective,
     )
 
 
@@ -571,7 +601,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         done = [t for t in trials if t.state == TrialState.COMPLETE]
         if done:
             best = study.best_trial
-            print(f"best trial {best.number}: avg_reward {best.value:.6g} with {best.params}")
+            print(f"best trial {best.number}: {spec.objective} {best.value:.6g} with {best.params}")
         print(f"{len(done)} complete trial(s) of {len(trials)}")
         if study.user_attrs.get("interrupted"):
             print("interrupted: the run was checkpointed; the same command again resumes it")
