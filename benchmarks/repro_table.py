@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_continuing.plot import Run, check_metric, group_runs, load_run
+from sb3_continuing.plot import Run, check_metric, group_runs, load_run, truncated
 
 WALL_KEY = "time/time_elapsed"
 
@@ -138,18 +138,6 @@ class RunSummary:
     last_quarter: float
     goal_reaches: float
     state_variance: float
-
-
-def truncated(run: Run, last_step: int | None) -> Run:
-    """``run`` with only its windows ending at or before ``last_step`` (all if None), so that runs
-    stopped at different steps are compared over the same steps."""
-    if last_step is None:
-        return run
-    keep = run.steps <= last_step
-    data = run.data[keep].reset_index(drop=True)
-    return Run(
-        path=run.path, setting=run.setting, steps=run.steps[keep], data=data, config=run.config
-    )
 
 
 def summarize(run: Run, variance_steps: int, metric: str = REWARD) -> RunSummary:

@@ -21,6 +21,10 @@ algorithm and task), or by the parent folder's name for folders without a config
 - ``iqm``: rliable's interquartile mean of the whole-run averages per setting (a dot), with
   stratified-bootstrap 95% confidence intervals (a bar; a setting of one run has none and its
   label says so).
+
+``--first-steps N`` keeps each run's windows up to step ``N`` only, so that runs of different
+lengths (baselines run further than the settings beside them) are drawn and averaged over the
+same steps, as ``benchmarks/repro_table.py --first-steps`` compares them.
 """
 
 from __future__ import annotations
@@ -143,6 +147,18 @@ def load_run(path: str | Path) -> Run:
     else:
         steps = np.arange(1, len(data) + 1, dtype=float)
     return Run(path=path, setting=str(setting), steps=steps, data=data, config=config)
+
+
+def truncated(run: Run, last_step: int | None) -> Run:
+    """``run`` with only its windows ending at or before ``last_step`` (all if None), so that runs
+    stopped at different steps are compared over the same steps."""
+    if last_step is None:
+        return run
+    keep = run.steps <= last_step
+    data = run.data[keep].reset_index(drop=True)
+    return Run(
+        path=run.path, setting=run.setting, steps=run.steps[keep], data=data, config=run.config
+    )
 
 
 def group_runs(runs: Sequence[Run]) -> dict[str, list[Run]]:
@@ -356,15 +372,20 @@ def make_plots(
     x: str | None = None,
     group_by: str | None = None,
     reps: int = 2000,
+    first_steps: int | None = None,
 ) -> list[Path]:
-    """Write one PNG per metric into ``out`` and return their paths."""
+    """Write one PNG per metric into ``out`` and return their paths; with ``first_steps``,
+    of each run's windows up to that step only (runs of different lengths over the same
+    steps: the whole-run averages of ``sensitivity`` and ``iqm`` too)."""
     if kind not in KINDS:
         raise ValueError(f"unknown --kind {kind!r}; accepted: {', '.join(KINDS)}")
     if kind == "sensitivity" and not x:
         raise ValueError("--kind sensitivity needs --x (the swept switch or hyper-parameter)")
     if not run_dirs:
         raise ValueError("give at least one run folder")
-    runs = [load_run(d) for d in run_dirs]
+    if first_steps is not None and first_steps <= 0:
+        raise ValueError(f"--first-steps must be a positive number of steps, got {first_steps}")
+    runs = [truncated(load_run(d), first_steps) for d in run_dirs]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -394,6 +415,14 @@ def build_parser() -> ArgumentParser:
     p.add_argument("--x", default=None, help="swept value for --kind sensitivity")
     p.add_argument("--group-by", dest="group_by", default=None)
     p.add_argument("--reps", type=int, default=2000, help="bootstrap repetitions for --kind iqm")
+    p.add_argument(
+        "--first-steps",
+        dest="first_steps",
+        type=int,
+        default=None,
+        metavar="N",
+        help="only each run's windows up to step N (runs of different lengths over the same steps)",
+    )
     p.add_argument("--verbose", action="store_true", help="tracebacks for errors")
     return p
 
@@ -411,6 +440,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             x=args.x,
             group_by=args.group_by,
             reps=args.reps,
+            first_steps=args.first_steps,
         ):
             print(path)
         return 0

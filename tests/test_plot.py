@@ -240,3 +240,27 @@ def test_sensitivity_draws_the_settings_without_the_value_as_reference_lines(
     assert (band.get_y(), band.get_y() + band.get_height()) == pytest.approx((3.0, 5.0))
     legend = [t.get_text() for t in ax.get_legend().get_texts()]
     assert legend == ["pen", "no resets (no tau)"]
+
+
+def test_first_steps_draws_and_averages_every_run_over_the_same_steps(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    # the swept runs stopped at 1,000 steps; the baselines ran on to 3,000, where they learned
+    swept = [
+        str(_fake_run(tmp_path / f"t{tau}", [tau], f"pen, tau={tau}", {"tau": tau}))
+        for tau in (0.01, 1.0)
+    ]
+    baseline = [str(_fake_run(tmp_path / f"b{k}", [3.0 + 2 * k, 50.0, 70.0], "no")) for k in (0, 1)]
+    figures = _kept_figures(monkeypatch)
+    args = [*swept, *baseline, "--out", str(tmp_path / "fig"), "--first-steps", "1000"]
+    assert main([*args, "--kind", "sensitivity", "--x", "tau"]) == 0
+    assert main(args) == 0  # curves
+    sensitivity, curves = figures
+    _, reference = sensitivity.axes[0].get_lines()
+    assert list(reference.get_ydata()) == [4.0, 4.0]  # 3 and 5 (all three windows: 40.7)
+    for line in curves.axes[0].get_lines():
+        assert max(line.get_xdata()) <= 1000
+    assert main([*args[:-1], "0"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "--first-steps must be a positive number of steps, got 0" in err
