@@ -52,7 +52,7 @@ from sb3_continuing.population import (
     _defaults,
     check_population_keywords,
 )
-from sb3_continuing.step_metrics import online_objective
+from sb3_continuing.step_metrics import DEFAULT_OBJECTIVE, online_objective
 from sb3_continuing.trials import (
     StorageWait,
     TrialInterrupted,
@@ -461,7 +461,7 @@ def train_population(
     storage: Any,
     heartbeat_interval: float | None,
     interval_steps: int,
-    objective: str = "avg_reward",
+    objective: str = DEFAULT_OBJECTIVE,
 ) -> list[float | None]:
     """Train the points as one population into their run folders; each agent's online
     ``objective`` (None for one that its trial's pruner stopped: it left the population,

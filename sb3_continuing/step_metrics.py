@@ -44,6 +44,8 @@ ONLINE_OBJECTIVES = {
     "avg_reward": "online_average_reward",
     "avg_task_reward": "online_average_task_reward",
 }
+#: The objective a run is judged by unless told otherwise: the learning reward (as the authors).
+DEFAULT_OBJECTIVE = "avg_reward"
 
 
 def online_objective(source: Any, name: str) -> float:

@@ -100,7 +100,7 @@ from optuna.trial import FrozenTrial, TrialState
 
 from sb3_continuing.cli import ArgumentParser, run_main, script_command, wants_verbose
 from sb3_continuing.config import BUDGETS, Experiment, load_experiment
-from sb3_continuing.step_metrics import ONLINE_OBJECTIVES
+from sb3_continuing.step_metrics import DEFAULT_OBJECTIVE, ONLINE_OBJECTIVES
 from sb3_continuing.trials import (
     Reporter,
     RetryStale,
@@ -122,7 +122,7 @@ DEFAULT_MAX_RETRIES = 1
 DEFAULT_CHECKPOINT_INTERVAL = 10_000
 #: The default objective's name in the study (``optuna-dashboard`` shows it instead of
 #: "Objective 0"); ``--objective`` picks another of ONLINE_OBJECTIVES.
-METRIC_NAME = "avg_reward"
+METRIC_NAME = DEFAULT_OBJECTIVE
 
 
 # --------------------------------------------------------------------------------- storage

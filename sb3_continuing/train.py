@@ -66,7 +66,7 @@ from sb3_continuing.config import (
     parse_hyperparams_overrides,
     policy_for_space,
 )
-from sb3_continuing.step_metrics import StepMetrics, online_objective
+from sb3_continuing.step_metrics import DEFAULT_OBJECTIVE, StepMetrics, online_objective
 
 PROG = "python -m sb3_continuing.train"
 TUNE_PROG = "python -m sb3_continuing.tune"
@@ -108,7 +108,7 @@ class RunResult:
     interrupted: str | None = None
     online_average_task_reward: float = float("nan")
 
-    def objective(self, name: str = "avg_reward") -> float:
+    def objective(self, name: str = DEFAULT_OBJECTIVE) -> float:
         """The run's online objective ``name``
         (:data:`~sb3_continuing.step_metrics.ONLINE_OBJECTIVES`)."""
         return online_objective(self, name)
@@ -221,7 +221,7 @@ class _WindowWatcher(BaseCallback):
     recorded."""
 
     def __init__(
-        self, source: Callable[[], Any], on_window: WindowHook, objective: str = "avg_reward"
+        self, source: Callable[[], Any], on_window: WindowHook, objective: str = DEFAULT_OBJECTIVE
     ) -> None:
         super().__init__()
         self._source = source
@@ -295,7 +295,7 @@ def run_experiment(
     video_every: int | None = None,
     callbacks: Sequence[BaseCallback] = (),
     on_window: WindowHook | None = None,
-    objective: str = "avg_reward",
+    objective: str = DEFAULT_OBJECTIVE,
     log_formats: Sequence[str] = LOG_FORMATS_QUIET,
     save_model: bool = True,
     verbose: int = 0,
@@ -461,7 +461,7 @@ class _RunCallbacks:
         callbacks: Sequence[BaseCallback],
         video_every: int | None,
         on_window: WindowHook | None,
-        objective: str = "avg_reward",
+        objective: str = DEFAULT_OBJECTIVE,
     ) -> None:
         self.callbacks: list[BaseCallback] = []
         self.metrics: Any = model

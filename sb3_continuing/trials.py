@@ -49,6 +49,8 @@ import optuna
 from optuna.trial import FrozenTrial, TrialState
 from stable_baselines3.common.callbacks import BaseCallback
 
+from sb3_continuing.step_metrics import DEFAULT_OBJECTIVE
+
 #: User attributes of a trial that describe one attempt only (not copied into its retry).
 _ATTEMPT_ATTRS = ("error", "interrupted", "contact", "skipped", "num_timesteps", "hostname")
 
@@ -516,7 +518,7 @@ class Reporter:
         describe: Callable[[FrozenTrial], str],
         finished: Callable[[list[FrozenTrial]], int],
         max_retries: int,
-        metric: str = "avg_reward",
+        metric: str = DEFAULT_OBJECTIVE,
     ) -> None:
         self.total, self.describe, self.finished, self.metric = total, describe, finished, metric
         self.max_retries = max_retries
