@@ -4,7 +4,7 @@ n_timesteps: 200000
 seed: 2
 policy: MlpPolicy
 preset: authors_code
-source: /work/sweepcode/zoo_configs/continuing_sac.yml
+source: /work/main/zoo_configs/continuing_sac.yml
 hyperparams:
   policy_kwargs:
     net_arch:
