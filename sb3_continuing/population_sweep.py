@@ -191,19 +191,15 @@ def _ask(spec: Any, exp: Experiment, study: optuna.Study) -> Point | None:
     """Ask the study for the next grid point of a sweep; None when it is one that another trial
     holds (that trial is told pruned with ``skipped``, as :func:`sb3_continuing.sweep.run_point`
     does)."""
-    from sb3_continuing.sweep import point_of, run_dir_of
+    from sb3_continuing.sweep import holder_of, run_dir_of
 
     def point(trial: optuna.Trial) -> tuple[str, int, Path, RunConfig] | None:
         setting = str(trial.suggest_categorical("setting", [s.name for s in exp.settings]))
         seed = int(trial.suggest_categorical("seed", list(exp.seeds)))
-        for other in study.get_trials(deepcopy=False):
-            if other.number == trial.number or point_of(other) != (setting, seed):
-                continue
-            if other.state == TrialState.COMPLETE or (
-                other.state == TrialState.RUNNING and other.number < trial.number
-            ):
-                trial.set_user_attr("skipped", f"grid point taken by trial {other.number}")
-                return None
+        other = holder_of(study, trial, (setting, seed))
+        if other is not None:
+            trial.set_user_attr("skipped", f"grid point taken by trial {other.number}")
+            return None
         return setting, seed, run_dir_of(spec.log_dir, setting, seed), exp.run_config(setting, seed)
 
     return ask_point(spec, study, point)

@@ -391,6 +391,31 @@ def point_of(trial: FrozenTrial) -> PointKey | None:
     return str(trial.params["setting"]), int(trial.params["seed"])
 
 
+def holder_of(study: optuna.Study, trial: optuna.Trial, key: PointKey) -> FrozenTrial | None:
+    """The trial that already holds grid point ``key``, for which ``trial`` is a duplicate:
+    one that completed, one that runs and was numbered first, or one queued (``WAITING``: a
+    retry, or a point a population worker gave back; the next ask takes it). None if ``trial``
+    is the point's to train.
+
+    The queued case closes a race: the grid sampler counts a waiting trial's point as
+    unvisited, so a trial asked while another worker gives that point back can draw it too.
+    A trial is matched by its parameters or, before it has suggested them, by the grid
+    sampler's ``grid_id`` (set when it was asked).
+    """
+    grid_id = study._storage.get_trial_system_attrs(trial._trial_id).get("grid_id")
+    for other in study.get_trials(deepcopy=False):
+        same = point_of(other) == key or (
+            grid_id is not None and other.system_attrs.get("grid_id") == grid_id
+        )
+        if other.number == trial.number or not same or "skipped" in other.user_attrs:
+            continue
+        if other.state in (TrialState.COMPLETE, TrialState.WAITING) or (
+            other.state == TrialState.RUNNING and other.number < trial.number
+        ):
+            return other
+    return None
+
+
 @dataclass
 class GridStatus:
     """Where a sweep stands.
@@ -471,7 +496,7 @@ def run_point(spec: SweepSpec, exp: Experiment, trial: optuna.Trial, callbacks: 
 
     A retry of an interrupted or dead worker's trial continues the run from the folder's newest
     checkpoint (same config); any other trial starts the folder afresh. A trial whose point
-    another trial completed or runs (a lower-numbered one) is skipped (pruned, ``skipped``).
+    another trial holds (:func:`holder_of`) is skipped (pruned, ``skipped``).
 
     :param spec: the sweep.
     :param exp: its experiment.
@@ -481,14 +506,10 @@ def run_point(spec: SweepSpec, exp: Experiment, trial: optuna.Trial, callbacks: 
     """
     setting = str(trial.suggest_categorical("setting", [s.name for s in exp.settings]))
     seed = int(trial.suggest_categorical("seed", list(exp.seeds)))
-    for other in trial.study.get_trials(deepcopy=False):
-        if other.number == trial.number or point_of(other) != (setting, seed):
-            continue
-        if other.state == TrialState.COMPLETE or (
-            other.state == TrialState.RUNNING and other.number < trial.number
-        ):
-            trial.set_user_attr("skipped", f"grid point taken by trial {other.number}")
-            raise optuna.TrialPruned("duplicate grid point")
+    other = holder_of(trial.study, trial, (setting, seed))
+    if other is not None:
+        trial.set_user_attr("skipped", f"grid point taken by trial {other.number}")
+        raise optuna.TrialPruned("duplicate grid point")
     folder = run_dir_of(spec.log_dir, setting, seed)
     config = exp.run_config(setting, seed)
     result = train_in_folder(trial, spec, config, folder, callbacks=callbacks)

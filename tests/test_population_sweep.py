@@ -366,6 +366,44 @@ def test_held_points_that_do_not_fit_the_population_go_back_to_the_queue(tmp_pat
         p.stop_beating()  # type: ignore[union-attr]
 
 
+def test_a_trial_that_drew_a_point_given_back_is_skipped(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The race that two workers once ran into: one worker's ask draws a point (the grid
+    sampler counts a waiting point as unvisited) while the other gives that point back. The
+    new trial is the duplicate (skipped); the given-back one still trains the point."""
+    from sb3_continuing.population_sweep import _ask, next_population
+    from sb3_continuing.sweep import create_sweep_study, open_study
+
+    exp_file = _experiment(tmp_path / "e.yml", [SETTINGS[0], SETTINGS[2]], seeds=2, steps=200)
+    spec = _spec(exp_file, tmp_path, 2)
+    exp = load_sweep_experiment(spec)
+    create_sweep_study(spec, exp)
+    study = open_study(spec, exp)
+    pool = [_ask(spec, exp, study) for _ in range(4)]
+    group = next_population(study, pool, 2)  # type: ignore[arg-type]
+    waiting = [t.number for t in study.trials if t.state == optuna.trial.TrialState.WAITING]
+    given_back = study.trials[waiting[0]]
+    racer_id = study._storage.create_new_trial(  # the other worker's trial, on that point
+        study._study_id,
+        template_trial=optuna.trial.create_trial(
+            state=optuna.trial.TrialState.RUNNING,
+            params=given_back.params,
+            distributions=given_back.distributions,
+        ),
+    )
+    with monkeypatch.context() as m:
+        m.setattr(study, "ask", lambda: optuna.Trial(study, racer_id))
+        assert _ask(spec, exp, study) is None
+    racer = study._storage.get_trial(racer_id)
+    assert racer.state == optuna.trial.TrialState.PRUNED
+    assert racer.user_attrs["skipped"] == f"grid point taken by trial {given_back.number}"
+    again = [_ask(spec, exp, study) for _ in range(2)]  # the given-back trials themselves
+    assert sorted(p.trial.number for p in again) == waiting  # type: ignore[union-attr]
+    for p in [*group, *again]:
+        p.stop_beating()  # type: ignore[union-attr]
+
+
 # two worker processes (~20 s); the deterministic test above checks the giving back
 def test_two_workers_finish_two_kinds_of_point_in_populations_of_one_kind(
     tmp_path: Path,

@@ -284,3 +284,87 @@ def test_the_printed_dashboard_command_runs() -> None:
     assert "secret" not in pg
     assert pg.split()[1] == "postgresql+psycopg2://sb3c@db:5432/sb3c"
     assert "PGPASSWORD" in pg
+
+
+def test_a_trial_that_draws_a_queued_point_is_skipped_and_the_queued_trial_trains_it(
+    tmp_path: Path,
+) -> None:
+    """The grid sampler counts a ``WAITING`` trial's point as unvisited, so a worker's new trial
+    can draw the point that a retry (or a population worker's give-back) has queued: that trial
+    is the duplicate, skipped, and the queued one, asked next, is the point's to train."""
+    from sb3_continuing.sweep import (
+        create_sweep_study,
+        holder_of,
+        load_sweep_experiment,
+        open_study,
+        run_point,
+    )
+    from sb3_continuing.trials import queue_retry
+
+    plain = {"name": "plain", "env": "ContinuingReacher-noreset"}
+    exp_file = _experiment(tmp_path / "e.yml", [plain], seeds=2, steps=200)
+    spec = SweepSpec(
+        experiment=str(exp_file),
+        budget="paper",
+        storage=f"sqlite:///{tmp_path / 's.db'}",
+        study_name="race",
+        log_dir=str(tmp_path / "runs"),
+    )
+    exp = load_sweep_experiment(spec)
+    create_sweep_study(spec, exp)
+    study = open_study(spec, exp)
+    first = study.ask()  # a point's first attempt, failed: its retry is queued
+    first.suggest_categorical("setting", ["plain"])
+    first.suggest_categorical("seed", [0, 1])
+    study.tell(first, state=FAIL)
+    frozen = study._storage.get_trial(first._trial_id)
+    key = ("plain", int(frozen.params["seed"]))
+    queue_retry(study, frozen, resume=False, attempt=1, reason="error")
+    queued = next(t for t in study.trials if t.state == WAITING)
+    racer_id = study._storage.create_new_trial(
+        study._study_id,
+        template_trial=optuna.trial.create_trial(
+            state=optuna.trial.TrialState.RUNNING,
+            params=frozen.params,
+            distributions=frozen.distributions,
+        ),
+    )
+    racer = optuna.Trial(study, racer_id)
+    with pytest.raises(optuna.TrialPruned, match="duplicate grid point"):
+        run_point(spec, exp, racer, [])
+    skipped = study._storage.get_trial(racer_id)
+    assert skipped.user_attrs["skipped"] == f"grid point taken by trial {queued.number}"
+    retry = study.ask()  # the queued trial, popped
+    assert retry.number == queued.number
+    assert holder_of(study, retry, key) is None  # skipped trials hold nothing
+
+
+def test_a_trial_holds_its_point_from_the_moment_it_is_asked(tmp_path: Path) -> None:
+    """Before a trial has suggested its setting and seed, its grid sampler's ``grid_id`` says
+    which point it drew: a later trial of that point is the duplicate."""
+    from sb3_continuing.sweep import create_sweep_study, holder_of, load_sweep_experiment
+
+    plain = {"name": "plain", "env": "ContinuingReacher-noreset"}
+    exp_file = _experiment(tmp_path / "e.yml", [plain], seeds=2, steps=200)
+    spec = SweepSpec(
+        experiment=str(exp_file),
+        budget="paper",
+        storage=f"sqlite:///{tmp_path / 's.db'}",
+        study_name="asked",
+        log_dir=str(tmp_path / "runs"),
+    )
+    study = create_sweep_study(spec, load_sweep_experiment(spec))
+    early = study.ask()  # drew a point; nothing suggested yet
+    system_attrs = study._storage.get_trial_system_attrs(early._trial_id)
+    late_id = study._storage.create_new_trial(
+        study._study_id,
+        template_trial=optuna.trial.create_trial(
+            state=optuna.trial.TrialState.RUNNING, system_attrs=dict(system_attrs)
+        ),
+    )
+    late = optuna.Trial(study, late_id)
+    key = (late.suggest_categorical("setting", ["plain"]), late.suggest_categorical("seed", [0, 1]))
+    held = holder_of(study, late, key)  # type: ignore[arg-type]
+    assert held is not None
+    assert held.number == early.number
+    assert holder_of(study, early, key) is None  # type: ignore[arg-type]
