@@ -393,9 +393,10 @@ def point_of(trial: FrozenTrial) -> PointKey | None:
 
 def holder_of(study: optuna.Study, trial: optuna.Trial, key: PointKey) -> FrozenTrial | None:
     """The trial that already holds grid point ``key``, for which ``trial`` is a duplicate:
-    one that completed, one that runs and was numbered first, or one queued (``WAITING``: a
-    retry, or a point a population worker gave back; the next ask takes it). None if ``trial``
-    is the point's to train.
+    one that completed, or one numbered first that runs or is queued (``WAITING``: a retry, or
+    a point a population worker gave back; the next ask takes it). None if ``trial`` is the
+    point's to train: of the live trials of a point the lowest-numbered one trains it, so two
+    never both give way.
 
     The queued case closes a race: the grid sampler counts a waiting trial's point as
     unvisited, so a trial asked while another worker gives that point back can draw it too.
@@ -409,8 +410,8 @@ def holder_of(study: optuna.Study, trial: optuna.Trial, key: PointKey) -> Frozen
         )
         if other.number == trial.number or not same or "skipped" in other.user_attrs:
             continue
-        if other.state in (TrialState.COMPLETE, TrialState.WAITING) or (
-            other.state == TrialState.RUNNING and other.number < trial.number
+        if other.state == TrialState.COMPLETE or (
+            other.state in (TrialState.RUNNING, TrialState.WAITING) and other.number < trial.number
         ):
             return other
     return None

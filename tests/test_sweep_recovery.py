@@ -368,3 +368,52 @@ def test_a_trial_holds_its_point_from_the_moment_it_is_asked(tmp_path: Path) -> 
     assert held is not None
     assert held.number == early.number
     assert holder_of(study, early, key) is None  # type: ignore[arg-type]
+
+
+def test_of_two_queued_copies_of_a_point_the_first_trains_it(tmp_path: Path) -> None:
+    """Two commands that start together can both queue a failed point again: whichever order
+    their workers take the copies in, the lower-numbered copy trains and the other gives way
+    (never both, which would leave the point untrained)."""
+    import dataclasses
+
+    from sb3_continuing.sweep import create_sweep_study, holder_of, load_sweep_experiment
+    from sb3_continuing.trials import queue_retry
+
+    plain = {"name": "plain", "env": "ContinuingReacher-noreset"}
+    exp_file = _experiment(tmp_path / "e.yml", [plain], seeds=1, steps=200)
+    spec = SweepSpec(
+        experiment=str(exp_file),
+        budget="paper",
+        storage=f"sqlite:///{tmp_path / 's.db'}",
+        study_name="twice",
+        log_dir=str(tmp_path / "runs"),
+    )
+    key = ("plain", 0)
+
+    def two_copies(name: str) -> tuple[optuna.Study, list[int]]:
+        study = create_sweep_study(
+            dataclasses.replace(spec, study_name=name), load_sweep_experiment(spec)
+        )
+        failed = study.ask()
+        failed.suggest_categorical("setting", ["plain"])
+        failed.suggest_categorical("seed", [0])
+        study.tell(failed, state=FAIL)
+        for _ in range(2):
+            frozen = study._storage.get_trial(failed._trial_id)
+            queue_retry(study, frozen, resume=False, attempt=0, reason="the command ran again")
+        return study, [t._trial_id for t in study.trials if t.state == WAITING]
+
+    study, (low, high) = two_copies("in-order")
+    first = study.ask()  # the lower copy, taken while the other still waits
+    assert first._trial_id == low
+    assert holder_of(study, first, key) is None  # type: ignore[arg-type]
+    second = study.ask()
+    held = holder_of(study, second, key)  # type: ignore[arg-type]
+    assert held is not None
+    assert held.number == first.number
+
+    study, (low, high) = two_copies("reversed")  # the higher copy taken while the lower waits
+    study._storage.set_trial_state_values(high, optuna.trial.TrialState.RUNNING)
+    held = holder_of(study, optuna.Trial(study, high), key)  # type: ignore[arg-type]
+    assert held is not None
+    assert held.number == study._storage.get_trial(low).number
