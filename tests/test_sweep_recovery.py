@@ -286,6 +286,18 @@ def test_the_printed_dashboard_command_runs() -> None:
     assert "PGPASSWORD" in pg
 
 
+def _plain_sweep(tmp_path: Path, name: str, seeds: int) -> SweepSpec:
+    """A sweep of one setting (plain continuing Reacher) over ``seeds`` seeds, in sqlite."""
+    plain = {"name": "plain", "env": "ContinuingReacher-noreset"}
+    return SweepSpec(
+        experiment=str(_experiment(tmp_path / "e.yml", [plain], seeds=seeds, steps=200)),
+        budget="paper",
+        storage=f"sqlite:///{tmp_path / 's.db'}",
+        study_name=name,
+        log_dir=str(tmp_path / "runs"),
+    )
+
+
 def test_a_trial_that_draws_a_queued_point_is_skipped_and_the_queued_trial_trains_it(
     tmp_path: Path,
 ) -> None:
@@ -301,15 +313,7 @@ def test_a_trial_that_draws_a_queued_point_is_skipped_and_the_queued_trial_train
     )
     from sb3_continuing.trials import queue_retry
 
-    plain = {"name": "plain", "env": "ContinuingReacher-noreset"}
-    exp_file = _experiment(tmp_path / "e.yml", [plain], seeds=2, steps=200)
-    spec = SweepSpec(
-        experiment=str(exp_file),
-        budget="paper",
-        storage=f"sqlite:///{tmp_path / 's.db'}",
-        study_name="race",
-        log_dir=str(tmp_path / "runs"),
-    )
+    spec = _plain_sweep(tmp_path, "race", seeds=2)
     exp = load_sweep_experiment(spec)
     create_sweep_study(spec, exp)
     study = open_study(spec, exp)
@@ -344,15 +348,7 @@ def test_a_trial_holds_its_point_from_the_moment_it_is_asked(tmp_path: Path) -> 
     which point it drew: a later trial of that point is the duplicate."""
     from sb3_continuing.sweep import create_sweep_study, holder_of, load_sweep_experiment
 
-    plain = {"name": "plain", "env": "ContinuingReacher-noreset"}
-    exp_file = _experiment(tmp_path / "e.yml", [plain], seeds=2, steps=200)
-    spec = SweepSpec(
-        experiment=str(exp_file),
-        budget="paper",
-        storage=f"sqlite:///{tmp_path / 's.db'}",
-        study_name="asked",
-        log_dir=str(tmp_path / "runs"),
-    )
+    spec = _plain_sweep(tmp_path, "asked", seeds=2)
     study = create_sweep_study(spec, load_sweep_experiment(spec))
     early = study.ask()  # drew a point; nothing suggested yet
     system_attrs = study._storage.get_trial_system_attrs(early._trial_id)
@@ -379,15 +375,7 @@ def test_of_two_queued_copies_of_a_point_the_first_trains_it(tmp_path: Path) -> 
     from sb3_continuing.sweep import create_sweep_study, holder_of, load_sweep_experiment
     from sb3_continuing.trials import queue_retry
 
-    plain = {"name": "plain", "env": "ContinuingReacher-noreset"}
-    exp_file = _experiment(tmp_path / "e.yml", [plain], seeds=1, steps=200)
-    spec = SweepSpec(
-        experiment=str(exp_file),
-        budget="paper",
-        storage=f"sqlite:///{tmp_path / 's.db'}",
-        study_name="twice",
-        log_dir=str(tmp_path / "runs"),
-    )
+    spec = _plain_sweep(tmp_path, "twice", seeds=1)
     key = ("plain", 0)
 
     def two_copies(name: str) -> tuple[optuna.Study, list[int]]:
