@@ -377,7 +377,9 @@ class ContinuingSACPopulation:
         their :meth:`checkpoint_state`; training on continues bit for bit (CPU) as if it had
         not stopped.
 
-        :param agents: every agent of the population, in its order, loaded at the same step.
+        :param agents: every agent of the population, in its order, loaded at the same step
+            (or some of them, with their states renumbered by :func:`renumber_states`: a
+            smaller population of the same agents).
         :param states: their :meth:`checkpoint_state`, in the same order.
         :raises ValueError: if they are not one population's agents at one step.
         """
@@ -437,11 +439,7 @@ class ContinuingSACPopulation:
             raise ValueError("drop_agents would drop every agent; stop learning instead")
         dropped = [self.agent(k) for k in indices]
         agents = [self.agent(k) for k in keep]
-        states = []
-        for new, k in enumerate(keep):
-            state = self.checkpoint_state(k)
-            state.update(index=new, seeds=[self.seeds[j] for j in keep])
-            states.append(state)
+        states = renumber_states([self.checkpoint_state(k) for k in keep])
         obs = getattr(self, "_obs", None)
         hook = self.__dict__.get("hook")
         rebuilt = type(self).from_agents(agents, states)
@@ -978,6 +976,29 @@ def _progress_bar(total: int) -> Any:
     except ImportError:  # pragma: no cover
         from tqdm import tqdm
     return tqdm(total=total)
+
+
+def renumber_states(states: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The :meth:`~ContinuingSACPopulation.checkpoint_state` of some agents of one population,
+    renumbered as a population of their own, in the given order: what
+    :meth:`~ContinuingSACPopulation.from_agents` needs to rebuild part of a population (as
+    :meth:`~ContinuingSACPopulation.drop_agents` leaves it: the same agents, the smaller stack).
+
+    :param states: the agents' states, each agent once.
+    :raises ValueError: if they are not agents of one population at one step.
+    """
+    if not states:
+        raise ValueError("no checkpoint states to renumber")
+    first = states[0]
+    indices = [int(state["index"]) for state in states]
+    for state in states:
+        same = {key: state[key] for key in ("seeds", "per_agent", "n_updates", "buffer_pos")}
+        if same != {key: first[key] for key in same}:
+            raise ValueError(f"agent {state['index']}'s checkpoint is of another population")
+    if len(set(indices)) != len(indices) or not all(0 <= i < len(first["seeds"]) for i in indices):
+        raise ValueError(f"agents {indices} are not distinct agents of the population")
+    seeds = [first["seeds"][i] for i in indices]
+    return [{**state, "index": new, "seeds": seeds} for new, state in enumerate(states)]
 
 
 __all__ = ["PER_AGENT_KEYWORDS", "SHARED_KEYWORDS", "ContinuingSACPopulation"]

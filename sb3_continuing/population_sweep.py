@@ -22,8 +22,11 @@ every agent of the population writes a checkpoint of its own run into its folder
 (:mod:`sb3_continuing.checkpoint`'s format: manifest, damaged ones skipped for the previous),
 as a single run would. A point whose trial was interrupted, or whose worker died, resumes from
 its newest checkpoint on the next run of the same command, as a single run: each agent goes
-on where it stopped, not from the start. (The resumed run draws its random numbers from the
-agent's own generators, so it is not bitwise the run the population would have made.)
+on where it stopped, not from the start. Its population is rebuilt from its agents'
+checkpoints (:meth:`~sb3_continuing.ContinuingSACPopulation.from_agents`): whole, it goes on bit
+for bit (CPU) as if it had not stopped; where a worker holds only some of its agents, or more
+than K, those it holds (up to K) go on as a smaller population, the same agents with the
+arithmetic of the smaller stack; a point left on its own resumes alone.
 """
 
 from __future__ import annotations
@@ -51,6 +54,7 @@ from sb3_continuing.population import (
     ContinuingSACPopulation,
     _defaults,
     check_population_keywords,
+    renumber_states,
 )
 from sb3_continuing.step_metrics import DEFAULT_OBJECTIVE, online_objective
 from sb3_continuing.trials import (
@@ -134,17 +138,19 @@ def take_population(pool: list[Point], k: int) -> list[Point]:
     """The first point of ``pool`` and up to ``k - 1`` more that can share its population
     (the same :func:`population_key`), in pool order.
 
+    A population to rejoin (``first.members``, from a checkpoint) gives instead its agents held
+    in ``pool``, in the population's order: all of them, or the first ``k`` (the rest rejoin
+    as a population of their own); a part of it is rebuilt as a smaller population.
+
     :param pool: points held, oldest first (not empty).
     :param k: the most agents per population.
     """
     first = pool[0]
     if first.key is None:
         return [first]
-    if first.members:  # a population to rejoin: all of its agents, in their order, or alone
+    if first.members:
         group = [p for p in pool if p.key == first.key]
-        if len(group) != len(first.members) or len(group) > k:
-            return [first]
-        return sorted(group, key=lambda p: first.members.index(str(p.folder)))
+        return sorted(group, key=lambda p: first.members.index(str(p.folder)))[:k]
     return [first, *[p for p in pool[1:] if p.key == first.key][: k - 1]]
 
 
@@ -228,8 +234,8 @@ def ask_point(
     resumable = resume_folder(folder, config, wanted, lock_timeout=2.0 * (spec.grace_period or 60))
     if resumable is None:
         return Point(trial, setting, seed, config, folder, population_key(config), heartbeat)
-    # a point with a checkpoint to resume: with the rest of its population where they all are
-    # here (train_population), else alone (its objective resumes it)
+    # a point with a checkpoint to resume: with the rest of its population that this worker
+    # holds (train_population), or alone (its objective resumes it)
     saved = _population_of(folder)
     if saved is None:
         return Point(trial, setting, seed, config, folder, None, heartbeat)
@@ -243,7 +249,7 @@ def members_held_elsewhere(study: optuna.Study, pool: list[Point], group: list[P
 
     That trial is most often the dead worker's own: its population's trials beat one after
     another, so they go stale a moment apart and are queued again over more than one poll.
-    Taking the first alone then would split the population (:func:`work_population` waits).
+    Starting without them would split the population (:func:`work_population` waits).
     """
     missing = set(group[0].members) - {str(p.folder) for p in group}
     if not missing:
@@ -491,7 +497,9 @@ def train_population(
             load_checkpoint(path, _make_env(c))
             for path, c in zip(checkpoints, configs, strict=True)
         ]
+        # all of the population's agents, or some (a smaller stack: the same agents go on)
         states = [PENDING.pop(a)["manifest"]["extra"]["population"] for a in agents]
+        states = renumber_states(states)
         population = _SweptPopulation.from_agents(agents, states)  # type: ignore[arg-type]
         resumed = population.num_timesteps
     else:
@@ -792,10 +800,11 @@ def work_population(
                     pool.append(point)
                 status = points.status(study)
             if pool:
-                if members_held_elsewhere(study, pool, take_population(pool, k)):
+                ahead = take_population(pool, k)
+                if len(ahead) < k and members_held_elsewhere(study, pool, ahead):
                     now = time.monotonic()
                     rejoin_deadline = rejoin_deadline or now + rejoin_wait
-                    if now < rejoin_deadline:  # (past it: each point resumes alone)
+                    if now < rejoin_deadline:  # (past it: those held rejoin as a smaller one)
                         time.sleep(spec.poll_s)
                         continue
                 rejoin_deadline = None

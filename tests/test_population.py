@@ -461,6 +461,55 @@ def test_a_population_rebuilt_from_its_agents_checkpoints_goes_on_bit_for_bit(
         assert th.equal(x, y)
 
 
+def test_part_of_a_population_rebuilt_from_checkpoints_goes_on_as_if_the_rest_were_dropped(
+    tmp_path: Path,
+) -> None:
+    """Agents 0 and 2 of a population of 3, rebuilt as a population of 2 from their checkpoints
+    (a sweep worker that holds only them), go on bit for bit as the population of 3 does once
+    agent 1 is dropped: the same agents, the same smaller stack."""
+    from sb3_continuing.checkpoint import write_checkpoint
+    from sb3_continuing.population import renumber_states
+    from sb3_continuing.resume import PENDING, load_checkpoint
+
+    keywords = {**SMALL, "buffer_size": 60}
+    rates = dict(learning_rate=[1e-3, 5e-4, 3e-4])
+    a = ContinuingSACPopulation("MlpPolicy", ENV, seeds=[0, 1, 2], per_agent=rates, **keywords)
+    a.learn(81)
+    for k in range(3):
+        write_checkpoint(a.agent(k), tmp_path / str(k), extra={"population": a.checkpoint_state(k)})
+    a.drop_agents([1])
+    a.learn(30, reset_num_timesteps=False)
+
+    agents = [load_checkpoint(tmp_path / str(k)) for k in (0, 2)]
+    states = [PENDING[agent]["manifest"]["extra"]["population"] for agent in agents]
+    with pytest.raises(ValueError, match="agent 1's checkpoint is not agent 1"):
+        ContinuingSACPopulation.from_agents(agents, states)  # type: ignore[arg-type]
+    b = ContinuingSACPopulation.from_agents(agents, renumber_states(states))  # type: ignore[arg-type]
+    assert b.seeds == [0, 2]
+    assert b.per_agent["learning_rate"] == [1e-3, 3e-4]
+    assert b.num_timesteps == 81
+    b.learn(30, reset_num_timesteps=False)
+    for k in range(2):
+        expected, got = _params(a.agent(k)), _params(b.agent(k))
+        assert set(expected) == set(got)
+        for key, value in expected.items():
+            assert th.equal(got[key], value), (k, key)
+        assert a.agents[k].r_bar == b.agents[k].r_bar
+
+
+def test_renumber_states_refuses_agents_of_two_populations_or_one_agent_twice() -> None:
+    from sb3_continuing.population import renumber_states
+
+    a = ContinuingSACPopulation("MlpPolicy", ENV, seeds=[0, 1], **SMALL)
+    b = ContinuingSACPopulation("MlpPolicy", ENV, seeds=[0, 2], **SMALL)
+    assert [s["index"] for s in renumber_states([a.checkpoint_state(1)])] == [0]
+    assert renumber_states([a.checkpoint_state(1)])[0]["seeds"] == [1]
+    with pytest.raises(ValueError, match="agent 1's checkpoint is of another population"):
+        renumber_states([a.checkpoint_state(0), b.checkpoint_state(1)])
+    with pytest.raises(ValueError, match=r"agents \[1, 1\] are not distinct agents"):
+        renumber_states([a.checkpoint_state(1), a.checkpoint_state(1)])
+
+
 def test_from_agents_refuses_agents_of_another_population() -> None:
     a = ContinuingSACPopulation("MlpPolicy", ENV, seeds=[0, 1], **SMALL)
     states = [a.checkpoint_state(1), a.checkpoint_state(0)]

@@ -128,6 +128,19 @@ def test_population_key_groups_what_a_population_can_share(tmp_path: Path) -> No
     assert [p.setting for p in take_population(pool[1:], 8)] == ["resets"]
     assert [p.setting for p in take_population(pool[-1:], 8)] == ["schedule"]
 
+    # a checkpointed population to rejoin: its agents held here, in its order, at most k
+    members = tuple(str(Path(f"runs/plain/seed_{seed}")) for seed in (2, 0, 1))
+
+    def agent(seed: int) -> Point:
+        folder = Path(f"runs/plain/seed_{seed}")
+        return Point(None, "plain", seed, None, folder, "resume:a", None, members)  # type: ignore[arg-type]
+
+    pool = [agent(0), point("plain", 3), agent(1), agent(2)]
+    assert [p.seed for p in take_population(pool, 8)] == [2, 0, 1]
+    assert [p.seed for p in take_population(pool, 2)] == [2, 0]  # seed 1 rejoins on its own
+    assert [p.seed for p in take_population(pool[:3], 8)] == [0, 1]  # seed 2 is elsewhere
+    assert [p.seed for p in take_population(pool[1:], 8)] == [3]
+
 
 def test_population_sweep_writes_the_study_and_run_folders_of_a_sweep(tmp_path: Path) -> None:
     exp = _experiment(tmp_path / "e.yml", SETTINGS, seeds=2, steps=200)
@@ -200,19 +213,33 @@ def test_population_sweep_writes_the_study_and_run_folders_of_a_sweep(tmp_path: 
         assert params["seed"] == key[1]
 
 
-@pytest.mark.parametrize(
-    "how",
-    [
-        "SIGTERM",  # the worker checkpoints every agent and stops (exit status 130)
-        "SIGKILL",  # a dead worker: no checkpoint at the end, its trials retried by the next
-    ],
-)
-def test_a_stopped_population_sweep_resumes_every_agent(how: str, tmp_path: Path) -> None:
-    exp = _experiment(tmp_path / "e.yml", SETTINGS[:1], seeds=2, steps=1500, learning_starts=100)
-    name = f"stop-{uuid.uuid4().hex[:8]}"
-    log_dir = tmp_path / "runs"
-    storage = f"sqlite:///{tmp_path / 's.db'}"
-    cmd = [
+def _newest(folder: Path) -> int:
+    steps = [checkpoint_step(p) or 0 for p in list_checkpoints(folder / "checkpoints")]
+    return max(steps, default=0)
+
+
+def _stop_worker(cmd: list[str], folders: list[Path], past: int, how: str) -> tuple[str, float]:
+    """Start the sweep worker ``cmd``; once every run folder has a checkpoint at step ``past``
+    or later (mid-run), send it signal ``how``; its output and the time it was sent."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    worker = subprocess.Popen(
+        cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
+    deadline = time.monotonic() + 180
+    while not all((f / "checkpoints").is_dir() and _newest(f) >= past for f in folders):
+        assert worker.poll() is None, worker.stdout.read() if worker.stdout else ""
+        assert time.monotonic() < deadline, f"the sweep never reached step {past}"
+        time.sleep(0.2)
+    worker.send_signal(getattr(signal, how))
+    sent = time.monotonic()
+    out = worker.communicate(timeout=120)[0]
+    expected = 130 if how == "SIGTERM" else -getattr(signal, how)
+    assert worker.returncode == expected, out
+    return out, sent
+
+
+def _sweep_command(exp: Path, storage: str, name: str, log_dir: Path, k: int) -> list[str]:
+    return [
         sys.executable,
         "-m",
         "sb3_continuing.sweep",
@@ -231,32 +258,27 @@ def test_a_stopped_population_sweep_resumes_every_agent(how: str, tmp_path: Path
         "--checkpoint-interval-steps",
         "100",
         "--agents-per-process",
-        "4",
+        str(k),
     ]
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    first = subprocess.Popen(
-        cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
-    )
+
+
+@pytest.mark.parametrize(
+    "how",
+    [
+        "SIGTERM",  # the worker checkpoints every agent and stops (exit status 130)
+        "SIGKILL",  # a dead worker: no checkpoint at the end, its trials retried by the next
+    ],
+)
+def test_a_stopped_population_sweep_resumes_every_agent(how: str, tmp_path: Path) -> None:
+    exp = _experiment(tmp_path / "e.yml", SETTINGS[:1], seeds=2, steps=1500, learning_starts=100)
+    name = f"stop-{uuid.uuid4().hex[:8]}"
+    log_dir = tmp_path / "runs"
+    storage = f"sqlite:///{tmp_path / 's.db'}"
     folders = [log_dir / "plain" / "seed_0", log_dir / "plain" / "seed_1"]
-    deadline = time.monotonic() + 180
-
-    def newest(folder: Path) -> int:
-        steps = [checkpoint_step(p) or 0 for p in list_checkpoints(folder / "checkpoints")]
-        return max(steps, default=0)
-
     # mid-run: both agents past their second checkpoint (one population: they go in step)
-    while not all((f / "checkpoints").is_dir() and newest(f) >= 200 for f in folders):
-        assert first.poll() is None, first.stdout.read() if first.stdout else ""
-        assert time.monotonic() < deadline, "the sweep never reached step 200"
-        time.sleep(0.2)
-    first.send_signal(getattr(signal, how))
-    killed_at = time.monotonic()
-    out = first.communicate(timeout=120)[0]
+    out, killed_at = _stop_worker(_sweep_command(exp, storage, name, log_dir, 4), folders, 200, how)
     if how == "SIGTERM":
-        assert first.returncode == 130, out
         assert "interrupted: 2 run(s) checkpointed" in out
-    else:
-        assert first.returncode == -signal.SIGKILL
     stopped_at = {f: checkpoint_step(latest_checkpoint(f / "checkpoints")) for f in folders}
     assert len(set(stopped_at.values())) == 1, stopped_at  # the population's agents go in step
     assert all(200 <= s < 1500 for s in stopped_at.values()), stopped_at  # type: ignore[operator]
@@ -322,6 +344,58 @@ def test_a_stopped_population_sweep_resumes_every_agent(how: str, tmp_path: Path
         columns = ["continuing/avg_reward", "train/critic_loss", "train/actor_loss"]
         rows = [pd.read_csv(f / "progress.csv")[columns] for f in (folder, twin)]
         pd.testing.assert_frame_equal(*rows)
+
+
+def test_a_population_resumed_by_a_smaller_worker_goes_on_as_smaller_populations(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    """A population of 3 stopped mid-run, resumed by a worker of ``--agents-per-process 2``:
+    two of its agents go on as a population of 2 rebuilt from their checkpoints, the third on
+    its own, each from where it stopped."""
+    from sb3_continuing.population_sweep import _population_of
+
+    exp = _experiment(tmp_path / "e.yml", SETTINGS[:1], seeds=3, steps=600)
+    name = f"smaller-{uuid.uuid4().hex[:8]}"
+    log_dir = tmp_path / "runs"
+    storage = f"sqlite:///{tmp_path / 's.db'}"
+    folders = [log_dir / "plain" / f"seed_{seed}" for seed in range(3)]
+    _stop_worker(_sweep_command(exp, storage, name, log_dir, 3), folders, 200, "SIGTERM")
+    (stopped,) = {checkpoint_step(latest_checkpoint(f / "checkpoints")) for f in folders}
+    assert 200 <= stopped < 600  # type: ignore[operator]
+    assert all(len(_population_of(f)["members"]) == 3 for f in folders)  # type: ignore[index]
+    before = {f: pd.read_csv(f / "progress.csv") for f in folders}
+    spec = SweepSpec(
+        experiment=str(exp),
+        budget="paper",
+        storage=storage,
+        study_name=name,
+        log_dir=str(log_dir),
+        heartbeat_interval=1,
+        grace_period=5,
+        checkpoint_interval_steps=100,
+        agents_per_process=2,
+        poll_s=0.5,
+    )
+    capsys.readouterr()
+    assert work(spec).done
+    assert f"population of 2 resumed from step {stopped}" in capsys.readouterr().err
+    study = optuna.load_study(study_name=name, storage=storage)
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert sorted(t.user_attrs["run_dir"] for t in done) == [str(f) for f in folders]
+    assert all(t.user_attrs["resume"] is True for t in done)
+    together = []
+    for folder in folders:
+        progress = pd.read_csv(folder / "progress.csv")
+        assert progress["time/total_timesteps"].tolist() == list(range(100, 700, 100))
+        kept = before[folder][before[folder]["time/total_timesteps"] <= stopped]
+        pd.testing.assert_frame_equal(progress.iloc[: len(kept)], kept)  # resumed, not restarted
+        assert checkpoint_step(latest_checkpoint(folder / "checkpoints")) == 600
+        record = _population_of(folder)  # None: its last checkpoint is a single run's
+        if record is not None:
+            together.append(folder)
+            assert len(record["members"]) == 2
+            assert str(folder) in record["members"]
+    assert len(together) == 2  # the population of 2; the third went on alone
 
 
 def test_agents_per_process_is_checked_in_one_line(capsys: pytest.CaptureFixture) -> None:
