@@ -17,7 +17,8 @@ algorithm and task), or by the parent folder's name for folders without a config
   hyper-parameter of ``config.yml``), mean over runs with standard-error bars, one line per
   setting (``--group-by`` splits further, e.g. one line per σ̃); settings whose runs have no
   such value (the baselines with and without resets) are dashed horizontal lines at their mean,
-  shaded by their standard error.
+  shaded by their standard error; a log axis when the values are positive and span a decade or
+  more (τ, λ, c_int).
 - ``iqm``: rliable's interquartile mean of the whole-run averages per setting (a dot), with
   stratified-bootstrap 95% confidence intervals (a bar; a setting of one run has none and its
   label says so).
@@ -260,7 +261,7 @@ def plot_sensitivity(
         raise ValueError(f"no run has a value for {x!r} in its config.yml")
     xs_all = sorted({v for line in lines.values() for v in line})
     if log_x is None:
-        log_x = min(xs_all) > 0 and max(xs_all) / min(xs_all) >= 100
+        log_x = min(xs_all) > 0 and max(xs_all) / min(xs_all) >= 10  # a decade or more
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     for name, points in lines.items():
         xs = sorted(points)

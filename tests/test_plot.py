@@ -242,6 +242,23 @@ def test_sensitivity_draws_the_settings_without_the_value_as_reference_lines(
     assert legend == ["pen", "no resets (no tau)"]
 
 
+@pytest.mark.parametrize(
+    ("values", "scale"),
+    [((0.3, 1.0, 3.0), "log"), ((0.2, 1.0), "linear"), ((-0.5, 0.0, 0.5), "linear")],
+    ids=["a-decade", "less", "through-zero"],
+)
+def test_sensitivity_draws_a_log_axis_for_values_a_decade_apart(
+    values: tuple[float, ...], scale: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    runs = [
+        load_run(_fake_run(tmp_path / f"c{j}", [1.0 + j], f"rnd, c_int={v}", {"c_int": v}))
+        for j, v in enumerate(values)
+    ]
+    figures = _kept_figures(monkeypatch)
+    plot.plot_sensitivity(runs, "continuing/avg_reward", "c_int", tmp_path / "s.png")
+    assert figures[0].axes[0].get_xscale() == scale
+
+
 def test_first_steps_draws_and_averages_every_run_over_the_same_steps(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
 ) -> None:
