@@ -1001,4 +1001,4 @@ def renumber_states(states: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return [{**state, "index": new, "seeds": seeds} for new, state in enumerate(states)]
 
 
-__all__ = ["PER_AGENT_KEYWORDS", "SHARED_KEYWORDS", "ContinuingSACPopulation"]
+__all__ = ["PER_AGENT_KEYWORDS", "SHARED_KEYWORDS", "ContinuingSACPopulation", "renumber_states"]
