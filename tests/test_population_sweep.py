@@ -262,6 +262,22 @@ def _sweep_command(exp: Path, storage: str, name: str, log_dir: Path, k: int) ->
     ]
 
 
+def _resume_spec(exp: Path, storage: str, name: str, log_dir: Path, k: int) -> SweepSpec:
+    """The sweep of :func:`_sweep_command`, run again in this process."""
+    return SweepSpec(
+        experiment=str(exp),
+        budget="paper",
+        storage=storage,
+        study_name=name,
+        log_dir=str(log_dir),
+        heartbeat_interval=1,
+        grace_period=5,
+        checkpoint_interval_steps=100,
+        agents_per_process=k,
+        poll_s=0.5,
+    )
+
+
 @pytest.mark.parametrize(
     "how",
     [
@@ -289,18 +305,7 @@ def test_a_stopped_population_sweep_resumes_every_agent(how: str, tmp_path: Path
     with (damaged[-1] / "replay_buffer.pkl").open("r+b") as f:
         f.truncate(100)
     stopped_at = {f: checkpoint_step(damaged[-2]) for f in folders}
-    spec = SweepSpec(
-        experiment=str(exp),
-        budget="paper",
-        storage=storage,
-        study_name=name,
-        log_dir=str(log_dir),
-        heartbeat_interval=1,
-        grace_period=5,
-        checkpoint_interval_steps=100,
-        agents_per_process=4,
-        poll_s=0.5,
-    )
+    spec = _resume_spec(exp, storage, name, log_dir, 4)
     if how == "SIGKILL":
         # the dead worker's trials go stale a moment apart (they beat one after another): here
         # agent 1's two seconds after agent 0's, so that the next worker sees agent 0's alone
@@ -364,18 +369,7 @@ def test_a_population_resumed_by_a_smaller_worker_goes_on_as_smaller_populations
     assert 200 <= stopped < 600  # type: ignore[operator]
     assert all(len(_population_of(f)["members"]) == 3 for f in folders)  # type: ignore[index]
     before = {f: pd.read_csv(f / "progress.csv") for f in folders}
-    spec = SweepSpec(
-        experiment=str(exp),
-        budget="paper",
-        storage=storage,
-        study_name=name,
-        log_dir=str(log_dir),
-        heartbeat_interval=1,
-        grace_period=5,
-        checkpoint_interval_steps=100,
-        agents_per_process=2,
-        poll_s=0.5,
-    )
+    spec = _resume_spec(exp, storage, name, log_dir, 2)
     capsys.readouterr()
     assert work(spec).done
     assert f"population of 2 resumed from step {stopped}" in capsys.readouterr().err
