@@ -423,6 +423,17 @@ def test_a_network_reset_reaches_the_stacked_networks_and_clears_the_agents_adam
         assert population.settings.target_entropy.view(-1).tolist() == pytest.approx(drawn)
 
 
+def _assert_same_agents(a: ContinuingSACPopulation, b: ContinuingSACPopulation) -> None:
+    """Every agent of ``a`` and ``b`` has bitwise the same parameters, Adam moments and R̄."""
+    assert a.n_agents == b.n_agents
+    for k in range(a.n_agents):
+        expected, got = _params(a.agent(k)), _params(b.agent(k))
+        assert set(expected) == set(got)
+        for key, value in expected.items():
+            assert th.equal(got[key], value), (k, key)
+        assert a.agents[k].r_bar == b.agents[k].r_bar
+
+
 @pytest.mark.parametrize(
     "per_agent",
     [None, dict(learning_rate=[1e-3, 3e-4])],  # one fused Adam; per-agent Adam step sizes
@@ -447,12 +458,7 @@ def test_a_population_rebuilt_from_its_agents_checkpoints_goes_on_bit_for_bit(
     b = ContinuingSACPopulation.from_agents(agents, states)  # type: ignore[arg-type]
     assert b.num_timesteps == 101
     b.learn(40, reset_num_timesteps=False)
-    for k in range(2):
-        expected, got = _params(a.agent(k)), _params(b.agent(k))
-        assert set(expected) == set(got)
-        for key, value in expected.items():
-            assert th.equal(got[key], value), key
-        assert a.agents[k].r_bar == b.agents[k].r_bar
+    _assert_same_agents(a, b)
     for x, y in zip(
         a.replay_buffer.gather(th.arange(60).expand(2, 60)),
         b.replay_buffer.gather(th.arange(60).expand(2, 60)),
@@ -489,12 +495,7 @@ def test_part_of_a_population_rebuilt_from_checkpoints_goes_on_as_if_the_rest_we
     assert b.per_agent["learning_rate"] == [1e-3, 3e-4]
     assert b.num_timesteps == 81
     b.learn(30, reset_num_timesteps=False)
-    for k in range(2):
-        expected, got = _params(a.agent(k)), _params(b.agent(k))
-        assert set(expected) == set(got)
-        for key, value in expected.items():
-            assert th.equal(got[key], value), (k, key)
-        assert a.agents[k].r_bar == b.agents[k].r_bar
+    _assert_same_agents(a, b)
 
 
 def test_renumber_states_refuses_agents_of_two_populations_or_one_agent_twice() -> None:
