@@ -2,8 +2,8 @@
 
 :class:`~sb3_continuing.population.ContinuingSACPopulation` keeps the networks of its K agents
 as stacked tensors: a linear layer of every agent is one weight ``[K, in, out]`` and one bias
-``[K, 1, out]`` (contiguous, so each product is one ``torch.baddbmm``), per-agent values are
-``(K, 1, 1)`` tensors. :class:`StackedSAC` runs ContinuingSAC's fast update
+``[K, 1, out]`` (contiguous; the products are batched products, :func:`stacked_linear`),
+per-agent values are ``(K, 1, 1)`` tensors. :class:`StackedSAC` runs ContinuingSAC's fast update
 (:meth:`~sb3_continuing.ContinuingSAC.train` with ``fast_update=True``) on all K agents at
 once, in the same order, with the same rules: the functions of :mod:`sb3_continuing.sac_losses`
 and :func:`~sb3_continuing.policy_objective.policy_loss`, which reduce over the batch only.
@@ -47,7 +47,7 @@ from sb3_continuing.sac_losses import (
 
 class StackedNet:
     """The same layer sequence of K agents with stacked parameters: a ``Linear`` is a weight
-    ``[K, in, out]`` and a bias ``[K, 1, out]`` (one ``torch.baddbmm``), a ``LayerNorm``'s scale
+    ``[K, in, out]`` and a bias ``[K, 1, out]`` (:func:`stacked_linear`), a ``LayerNorm``'s scale
     and shift are ``[K, 1, n]``; ``ReLU``, :class:`~sb3_continuing.policies.PNorm` and
     :class:`~sb3_continuing.policies.SquashedLogStd` have no parameters.
 
@@ -121,9 +121,9 @@ class StackedNet:
             if detached:
                 tensors = [t.detach() for t in tensors]
             if kind == "linear":
-                x = th.baddbmm(tensors[1], x, tensors[0])
+                x = stacked_linear(x, tensors[0], tensors[1])
             elif kind == "relu":
-                # in place right after a product: baddbmm's backward does not need its output
+                # in place right after a product: its backward does not need its output
                 x = x.relu_() if after_product else th.relu(x)
             elif kind == "layer_norm":
                 x = nn.functional.layer_norm(x, x.shape[-1:], eps=options["eps"])
@@ -160,6 +160,57 @@ class StackedNet:
                 elif kind == "layer_norm" and tensors:
                     layer.weight.copy_(tensors[0][k, 0])
                     layer.bias.copy_(tensors[1][k, 0])
+
+
+#: Columns up to which a product's result counts as narrow (computed transposed).
+NARROW = 16
+
+
+def _product(a: th.Tensor, b: th.Tensor) -> th.Tensor:
+    """``a @ b`` of stacked matrices (``[K, m, n] @ [K, n, p]``). A narrow result (``p`` at most
+    :data:`NARROW` and below ``m``) is computed as ``(bᵀ·aᵀ)ᵀ``, a product over ``n = 1`` as a
+    broadcast product: MKL's batched products of those shapes run several times slower."""
+    if a.shape[-1] == 1:
+        return a * b
+    if b.shape[-1] <= NARROW and b.shape[-1] < a.shape[-2]:
+        return th.bmm(b.mT, a.mT).mT
+    return th.bmm(a, b)
+
+
+class _StackedLinear(th.autograd.Function):
+    """``x @ weight + bias`` with each of its products, forward and backward, through
+    :func:`_product` (a wide forward is one ``torch.baddbmm``)."""
+
+    @staticmethod
+    def forward(ctx: Any, x: th.Tensor, weight: th.Tensor, bias: th.Tensor) -> th.Tensor:
+        ctx.save_for_backward(x, weight)
+        if weight.shape[-1] <= NARROW and weight.shape[-1] < x.shape[-2]:
+            return _product(x, weight) + bias  # a new tensor, not a view: ReLU may go in place
+        return th.baddbmm(bias, x, weight)
+
+    @staticmethod
+    def backward(ctx: Any, grad: th.Tensor) -> tuple[th.Tensor | None, ...]:
+        x, weight = ctx.saved_tensors
+        needs = ctx.needs_input_grad
+        return (
+            _product(grad, weight.mT) if needs[0] else None,
+            _product(x.mT, grad) if needs[1] else None,
+            grad.sum(dim=1, keepdim=True) if needs[2] else None,
+        )
+
+
+def stacked_linear(x: th.Tensor, weight: th.Tensor, bias: th.Tensor) -> th.Tensor:
+    """``x @ weight + bias`` of every agent (``[K, batch, in]`` → ``[K, batch, out]``), the
+    products of its forward and backward oriented for speed: the heads' outputs and weight
+    gradients and the action-gradient through the critics' first layers are narrow
+    (``benchmarks/population_variants.py`` times it against one ``torch.baddbmm`` per layer).
+
+    >>> x, w, b = th.ones(2, 5, 3), th.ones(2, 3, 1), th.zeros(2, 1, 1)
+    >>> stacked_linear(x, w, b).shape, float(stacked_linear(x, w, b)[0, 0, 0])
+    (torch.Size([2, 5, 1]), 3.0)
+    """
+    out: th.Tensor = _StackedLinear.apply(x, weight, bias)
+    return out
 
 
 def _kind(module: nn.Module) -> str | None:

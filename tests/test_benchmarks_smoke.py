@@ -139,6 +139,24 @@ def test_compile_experiment_prints_both_rows_and_the_same_update(capsys) -> None
     assert float(diff.group(1)) < 1e-4  # the compiled step is the same update up to rounding
 
 
+def test_population_variants_prints_three_rows_per_k_and_the_same_function(capsys) -> None:
+    bench = _load("population_variants")
+    argv = ["--agents", "1", "2", "--rounds", "1", "--updates", "1", "--threads", "1"]
+    result = bench.main(argv)
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert "GFLOP/s" in lines[0]
+    rows = [line.split("|") for line in lines if re.match(r"\| \d+ \|", line)]
+    assert [(int(r[1]), r[2].strip()) for r in rows] == [
+        (k, name) for k in (1, 2) for name in bench.VARIANTS
+    ]
+    for r in rows:  # each printed ratio is the result's, and the committed one is 1
+        assert float(r[5]) == pytest.approx(result[int(r[1])][r[2].strip()], abs=5e-4)
+    assert all(result[k]["committed"] == 1.0 for k in (1, 2))
+    diff = re.fullmatch(r"max_relative_difference=(\S+)", lines[-1])
+    assert diff is not None
+    assert float(diff.group(1)) < 1e-5  # the oriented products are the same function
+
+
 @pytest.mark.parametrize(
     ("script", "argv", "message"),
     [
@@ -148,6 +166,8 @@ def test_compile_experiment_prints_both_rows_and_the_same_update(capsys) -> None
         ("profile_update", ["--env", "Reacher"], "unknown task 'Reacher'"),
         ("two_thread_update", ["--updates", "0"], "expected a positive integer, got 0"),
         ("compile_update", ["--repeats", "x"], "expected a positive integer, got 'x'"),
+        ("population_variants", ["--rounds", "0"], "expected a positive integer, got 0"),
+        ("population_variants", ["--env", "Reacher"], "unknown task 'Reacher'"),
     ],
 )
 def test_bad_arguments_stop_with_one_line_and_exit_2(script, argv, message, capsys) -> None:

@@ -18,7 +18,7 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from torch.overrides import TorchFunctionMode
 
 from sb3_continuing import ContinuingSAC, ContinuingSACPopulation, make_env
-from sb3_continuing.stacked_update import noise_draws
+from sb3_continuing.stacked_update import noise_draws, stacked_linear
 
 ENV = "ContinuingReacher-noreset"
 SMALL: dict[str, Any] = dict(
@@ -203,6 +203,39 @@ def test_the_same_update_with_normalized_networks(policy_kwargs: dict[str, Any])
         dict(policy_kwargs=dict(net_arch=[32, 32], **policy_kwargs), alpha_toggle=True),
         setup=lambda model, t: setattr(model.alpha_toggle_state, "on", t == 2),
     )
+
+
+def test_the_same_update_with_hidden_layers_narrower_than_the_batch() -> None:
+    # 8 columns against 16 rows: the hidden layers' products are computed transposed too, and
+    # the ReLU after them goes in place on the result
+    _assert_same_update(dict(policy_kwargs=dict(net_arch=[8, 8], net_norm="layer")))
+
+
+@pytest.mark.parametrize(
+    ("n_in", "n_out"),
+    [(11, 256), (256, 256), (256, 1), (256, 2), (12, 8), (1, 5)],
+    ids=["first_layer", "hidden", "q_head", "mu_head", "narrow_hidden", "inner_one"],
+)
+def test_stacked_linear_is_x_times_weight_plus_bias_forward_and_backward(
+    n_in: int, n_out: int
+) -> None:
+    g = th.Generator().manual_seed(0)
+    x, w, b = (
+        th.randn(shape, generator=g, dtype=th.float64).requires_grad_(True)
+        for shape in ((3, 20, n_in), (3, n_in, n_out), (3, 1, n_out))
+    )
+    grad = th.randn(3, 20, n_out, generator=g, dtype=th.float64)
+    y = stacked_linear(x, w, b)
+    expected = th.stack([x[k] @ w[k] + b[k] for k in range(3)])  # agent by agent
+    th.testing.assert_close(y, expected)
+    got = th.autograd.grad(y, (x, w, b), grad)
+    want = th.autograd.grad(expected, (x, w, b), grad)
+    for name, a, e in zip(("x", "weight", "bias"), got, want, strict=True):
+        assert a.shape == e.shape, name
+        th.testing.assert_close(a, e, msg=name)
+    # the detached weight of the actor loss's critic: no gradient asked for, none computed
+    (only_x,) = th.autograd.grad(stacked_linear(x, w.detach(), b.detach()), (x,), grad)
+    th.testing.assert_close(only_x, want[0])
 
 
 def test_the_same_update_with_rnd() -> None:
