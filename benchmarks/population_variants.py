@@ -13,7 +13,8 @@ updates each (default ``max(8, 64 // K)``, after two untimed ones), as
   gradients, the action-gradient through the critics' first layers; an inner dimension of 1,
   the heads' input gradients, as a broadcast product);
 - ``one torch.baddbmm per layer``: the same population with every layer's forward one
-  ``torch.baddbmm`` and its backward autograd's two ``torch.bmm`` (the update before);
+  ``torch.baddbmm`` and its backward autograd's two ``torch.bmm`` (the update before; at
+  K = 1 the same as committed, which keeps ``torch.baddbmm`` for a population of one);
 - ``twin critics as one [2K] stack``: the other population, its two Q-networks of every agent
   one stacked network of 2K (input repeated, outputs split): half the critics' operations at
   twice their size.

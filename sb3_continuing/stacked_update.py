@@ -204,11 +204,15 @@ def stacked_linear(x: th.Tensor, weight: th.Tensor, bias: th.Tensor) -> th.Tenso
     products of its forward and backward oriented for speed: the heads' outputs and weight
     gradients and the action-gradient through the critics' first layers are narrow
     (``benchmarks/population_variants.py`` times it against one ``torch.baddbmm`` per layer).
+    A population of one keeps ``torch.baddbmm``: a single product of those shapes is fast, and
+    the autograd function's Python calls would cost more than they save.
 
     >>> x, w, b = th.ones(2, 5, 3), th.ones(2, 3, 1), th.zeros(2, 1, 1)
     >>> stacked_linear(x, w, b).shape, float(stacked_linear(x, w, b)[0, 0, 0])
     (torch.Size([2, 5, 1]), 3.0)
     """
+    if x.shape[0] == 1:
+        return th.baddbmm(bias, x, weight)
     out: th.Tensor = _StackedLinear.apply(x, weight, bias)
     return out
 

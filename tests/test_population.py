@@ -206,9 +206,13 @@ def test_the_same_update_with_normalized_networks(policy_kwargs: dict[str, Any])
 
 
 def test_the_same_update_with_hidden_layers_narrower_than_the_batch() -> None:
-    # 8 columns against 16 rows: the hidden layers' products are computed transposed too, and
-    # the ReLU after them goes in place on the result
-    _assert_same_update(dict(policy_kwargs=dict(net_arch=[8, 8], net_norm="layer")))
+    # 8 columns against 16 rows: the hidden layers' products are computed transposed too (in a
+    # population of more than one), and the ReLU after them goes in place on the result
+    _assert_same_update(
+        dict(policy_kwargs=dict(net_arch=[8, 8], net_norm="layer")),
+        per_agent=dict(policy_action_penalty=[0.0, 0.0]),
+        index=1,
+    )
 
 
 @pytest.mark.parametrize(
@@ -216,17 +220,18 @@ def test_the_same_update_with_hidden_layers_narrower_than_the_batch() -> None:
     [(11, 256), (256, 256), (256, 1), (256, 2), (12, 8), (1, 5)],
     ids=["first_layer", "hidden", "q_head", "mu_head", "narrow_hidden", "inner_one"],
 )
+@pytest.mark.parametrize("k", [3, 1])
 def test_stacked_linear_is_x_times_weight_plus_bias_forward_and_backward(
-    n_in: int, n_out: int
+    n_in: int, n_out: int, k: int
 ) -> None:
     g = th.Generator().manual_seed(0)
     x, w, b = (
         th.randn(shape, generator=g, dtype=th.float64).requires_grad_(True)
-        for shape in ((3, 20, n_in), (3, n_in, n_out), (3, 1, n_out))
+        for shape in ((k, 20, n_in), (k, n_in, n_out), (k, 1, n_out))
     )
-    grad = th.randn(3, 20, n_out, generator=g, dtype=th.float64)
+    grad = th.randn(k, 20, n_out, generator=g, dtype=th.float64)
     y = stacked_linear(x, w, b)
-    expected = th.stack([x[k] @ w[k] + b[k] for k in range(3)])  # agent by agent
+    expected = th.stack([x[i] @ w[i] + b[i] for i in range(k)])  # agent by agent
     th.testing.assert_close(y, expected)
     got = th.autograd.grad(y, (x, w, b), grad)
     want = th.autograd.grad(expected, (x, w, b), grad)
