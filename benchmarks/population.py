@@ -1,7 +1,7 @@
 """Agent-steps per second of a ContinuingSACPopulation against SB3's SAC, on one machine.
 
     python benchmarks/population.py [--env ContinuingReacher-noreset] [--agents 1 2 4 8 16]
-        [--steps 200] [--sb3-steps 600] [--threads 2] [--device cpu|cuda]
+        [--steps 200] [--sb3-steps 600] [--threads 2] [--turns 1] [--device cpu|cuda]
 
 All runs use the same settings (MlpPolicy 256×256, batch 256, one update per step, buffer
 1e5, ``learning_starts`` 100, then ``--warmup`` untimed steps). In the same run it measures
@@ -19,7 +19,10 @@ All runs use the same settings (MlpPolicy 256×256, batch 256, one update per st
 With ``--threads`` above 1 on the CPU it also runs ``--threads`` one-thread populations of
 K = 8 side by side (a sweep's ``--n-jobs 2 --agents-per-process 8``), their agent-steps per
 second added up. The last line is ``aggregate_speedup=<agent-steps/s at K=8 per process, the
-better of the two arrangements, ÷ baseline>``, as the baseline is the better SB3 arrangement. With
+better of the two arrangements, ÷ baseline>``, as the baseline is the better SB3 arrangement.
+On a shared machine whose speed drifts within minutes, ``--turns N`` then times the better SB3
+arrangement and the better population arrangement again, one after the other, N times, and
+``aggregate_speedup`` is the median of the N ratios (each turn prints its own). With
 ``--device cuda`` the population, SB3's SAC and the matrix product run on the GPU (named in
 the first line; the update timings wait for the GPU), e.g. ``--agents 1 8 16 32 64``.
 """
@@ -29,6 +32,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -193,6 +197,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--threads", type=positive_int, default=2)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
+        "--turns",
+        type=positive_int,
+        default=1,
+        help="after the table, time the better SB3 and population arrangements again in N "
+        "turns; aggregate_speedup is then the median of their ratios",
+    )
+    parser.add_argument(
         "--device", default="cpu", choices=["cpu", "cuda"], help="where the networks train"
     )
     parser.add_argument("--sb3-worker", type=positive_int, default=None, help=argparse.SUPPRESS)
@@ -245,6 +256,7 @@ def main(argv: list[str] | None = None) -> float:
             f"| SB3 SAC, {args.threads} processes x 1 thread | {side_by_side:.1f} | | |", flush=True
         )
     baseline = max(one_process, side_by_side or 0.0)
+    sb3_best = (1, args.threads) if one_process >= (side_by_side or 0.0) else (args.threads, 1)
     th.set_num_threads(args.threads)
     results = {}
     for k in args.agents:
@@ -256,6 +268,7 @@ def main(argv: list[str] | None = None) -> float:
         )
     reference = 8 if 8 in results else max(results)
     best = results[reference]["agent_steps"]
+    spread_best = False
     if args.threads > 1 and args.device == "cpu":  # as for SB3: the better arrangement counts
         spread = population_processes(args, reference, args.threads)
         print(
@@ -263,6 +276,7 @@ def main(argv: list[str] | None = None) -> float:
             f"({args.threads * reference} agents) | {spread:.1f} | | |",
             flush=True,
         )
+        spread_best = spread > best
         best = max(best, spread)
     print(f"baseline={baseline:.1f} agent-steps/s (the better SB3 arrangement)")
     print(
@@ -271,6 +285,19 @@ def main(argv: list[str] | None = None) -> float:
     )
     print(f"floor_fraction={results[reference]['agent_updates'] / floor:.3f}")
     speedup = best / baseline
+    if args.turns > 1:  # the two better arrangements again, in turns: a drift hits both
+        ratios = []
+        for _ in range(args.turns):
+            sb3_rate = sb3_processes(args, *sb3_best)
+            th.set_num_threads(args.threads)
+            if spread_best:
+                rate = population_processes(args, reference, args.threads)
+            else:
+                rate = bench_population(args, reference)["agent_steps"]
+            ratios.append(rate / sb3_rate)
+            print(f"turn {len(ratios)}: {rate:.1f} ÷ {sb3_rate:.1f} = {ratios[-1]:.3f}", flush=True)
+        speedup = statistics.median(ratios)
+        print(f"aggregate_speedup per turn: {', '.join(f'{r:.3f}' for r in ratios)} (median)")
     print(f"aggregate_speedup={speedup:.3f}")
     return speedup
 

@@ -139,6 +139,28 @@ def test_compile_experiment_prints_both_rows_and_the_same_update(capsys) -> None
     assert float(diff.group(1)) < 1e-4  # the compiled step is the same update up to rounding
 
 
+def test_population_turns_time_the_better_arrangements_again_and_take_the_median(capsys) -> None:
+    argv = ["--agents", "2", "--steps", "2", "--sb3-steps", "2", "--warmup", "1", "--turns", "3"]
+    result = _load("population").main([*argv, "--learning-starts", "5", "--threads", "1"])
+    lines = capsys.readouterr().out.strip().splitlines()
+    turns = [line for line in lines if line.startswith("turn ")]
+    assert [t.split(":")[0] for t in turns] == ["turn 1", "turn 2", "turn 3"]
+    ratios = []
+    for t in turns:  # "turn i: <population> ÷ <SB3> = <ratio>"
+        texts = re.findall(r"\d+\.\d+", t.split(":", 1)[1])
+        rate, sb3_rate, ratio = map(float, texts)
+        # the printed figures agree, within what their rounding allows
+        rel = _half_unit(texts[0]) / rate + _half_unit(texts[1]) / sb3_rate + 5e-4 / ratio
+        assert rate / sb3_rate == pytest.approx(ratio, rel=rel)
+        ratios.append(ratio)
+    assert (
+        lines[-2]
+        == "aggregate_speedup per turn: " + ", ".join(f"{r:.3f}" for r in ratios) + " (median)"
+    )
+    assert result == pytest.approx(sorted(ratios)[1], abs=5e-4)  # the median, not the table's
+    assert lines[-1] == f"aggregate_speedup={result:.3f}"
+
+
 def test_population_variants_prints_three_rows_per_k_and_the_same_function(capsys) -> None:
     bench = _load("population_variants")
     argv = ["--agents", "1", "2", "--rounds", "1", "--updates", "1", "--threads", "1"]
@@ -163,6 +185,7 @@ def test_population_variants_prints_three_rows_per_k_and_the_same_function(capsy
         ("speed", ["--envs", "NoSuchTask-noreset"], "unknown task 'NoSuchTask-noreset'"),
         ("population", ["--env", "Reacher"], "unknown task 'Reacher'"),
         ("population", ["--agents", "0"], "expected a positive integer, got 0"),
+        ("population", ["--turns", "0"], "expected a positive integer, got 0"),
         ("profile_update", ["--env", "Reacher"], "unknown task 'Reacher'"),
         ("two_thread_update", ["--updates", "0"], "expected a positive integer, got 0"),
         ("compile_update", ["--repeats", "x"], "expected a positive integer, got 'x'"),
