@@ -169,7 +169,7 @@ NARROW = 16
 def _product(a: th.Tensor, b: th.Tensor) -> th.Tensor:
     """``a @ b`` of stacked matrices (``[K, m, n] @ [K, n, p]``). A narrow result (``p`` at most
     :data:`NARROW` and below ``m``) is computed as ``(bᵀ·aᵀ)ᵀ``, a product over ``n = 1`` as a
-    broadcast product: MKL's batched products of those shapes run several times slower."""
+    broadcast product: MKL's batched products of those shapes are the slower orientation."""
     if a.shape[-1] == 1:
         return a * b
     if b.shape[-1] <= NARROW and b.shape[-1] < a.shape[-2]:
