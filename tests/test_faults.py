@@ -95,22 +95,20 @@ def test_a_signal_finishes_the_step_writes_and_stops(tmp_path: Path, signum: int
 
 def test_a_second_signal_acts_as_usual(tmp_path: Path) -> None:
     model = ContinuingSAC("MlpPolicy", CountingEnv(), **TINY)
-    checkpointer = CheckpointCallback(tmp_path, 1000)
 
     def twice(_: Any) -> None:
         os.kill(os.getpid(), signal.SIGINT)
-        # Python runs the handler at its next check for signals: sent back to back, the two
-        # could be seen as one (a fresh clone's test run did). A person's second Ctrl-C comes
-        # after the first message, so wait for the first handler before sending it.
-        deadline = time.monotonic() + 10
-        while checkpointer._signal is None and time.monotonic() < deadline:
-            time.sleep(0.001)
-        assert checkpointer._signal == signal.SIGINT
         os.kill(os.getpid(), signal.SIGINT)
 
-    with pytest.raises(KeyboardInterrupt):
-        model.learn(1000, callback=[At(30, twice), checkpointer])
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    # "as usual" is Python's own handler; a test run started in the background (`make test &`,
+    # nohup) inherits SIGINT ignored, and the second signal would then be ignored, as usual there
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            model.learn(1000, callback=[At(30, twice), CheckpointCallback(tmp_path, 1000)])
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, inherited)
 
 
 # ----------------------------------------------------------------------------- NaN and inf
