@@ -60,6 +60,7 @@ nav:
       - Checkpoints and resume: long_runs.md
       - Speed and memory: speed.md
       - Many agents in one process: population.md
+      - Analysis plan of the verdicts: analysis_plan.md
   - API reference:
       - sb3_continuing: api/sb3_continuing.md
       - wrappers: api/wrappers.md
