@@ -61,6 +61,11 @@ nav:
       - Speed and memory: speed.md
       - Many agents in one process: population.md
       - Analysis plan of the verdicts: analysis_plan.md
+  - Results and history:
+      - "Reproduction: the tables of each claim": reproduction_tables.md
+      - "History: speed": history/speed.md
+      - "History: populations": history/populations.md
+      - "History: reproduction": history/reproduction.md
   - API reference:
       - sb3_continuing: api/sb3_continuing.md
       - wrappers: api/wrappers.md

@@ -166,15 +166,17 @@ def test_claim_compare_refuses_a_missing_setting_or_one_run(
 def test_benchmarks_md_tables_rebuild_from_the_committed_results(
     capsys: pytest.CaptureFixture,
 ) -> None:
-    """Every table of benchmarks.md marked ``<!-- repro_table: ARGS -->`` is what
+    """Every table of benchmarks.md and of the docs pages (docs/reproduction_tables.md,
+    docs/history/) marked ``<!-- repro_table: ARGS -->`` is what
     ``python benchmarks/repro_table.py ARGS`` prints from the committed ``results/`` now."""
     import re
     import shlex
 
     root = Path(__file__).resolve().parents[1]
-    text = (root / "benchmarks.md").read_text()
-    blocks = re.findall(r"<!-- repro_table: (.*?) -->\n```text\n(.*?)```", text, re.S)
-    assert blocks, "benchmarks.md has no table marked <!-- repro_table: ARGS -->"
+    pages = [root / "benchmarks.md", *sorted((root / "docs").rglob("*.md"))]
+    pattern = r"<!-- repro_table: (.*?) -->\n```text\n(.*?)```"
+    blocks = [b for page in pages for b in re.findall(pattern, page.read_text(), re.S)]
+    assert blocks, "no table marked <!-- repro_table: ARGS --> in benchmarks.md or docs/"
     table = _load()
     for args, expected in blocks:
         argv = shlex.split(args)
