@@ -95,9 +95,21 @@ def _directive(path: str, heading_level: int, **options: Any) -> str:
     return f"::: {path}\n    options:\n      heading_level: {heading_level}{opts}\n"
 
 
+def _included_link(match: re.Match[str]) -> str:
+    """A link of an included file, seen from a page at the top of ``docs/``."""
+    text, target = match.group(1), match.group(2)
+    if target.startswith(("http://", "https://", "#")):
+        return match.group(0)
+    if target.startswith("docs/"):
+        return f"[{text}]({target.removeprefix('docs/')})"
+    return text
+
+
 def _include(name: str) -> str:
     """A Markdown file of the repository (e.g. ``benchmarks.md``) inside a page: its title
-    dropped, its headings one level down, links that leave the docs turned into plain text."""
+    dropped, its headings one level down, links into ``docs/`` made relative to the docs (the
+    including page is at the top of ``docs/``), anchors within the file kept, and links that
+    leave the docs turned into plain text."""
     path = ROOT / name
     if not path.is_file():
         return f"`{name}` is not in this checkout."
@@ -110,7 +122,7 @@ def _include(name: str) -> str:
             fence = not fence
         elif not fence:
             line = re.sub(r"^(#{1,5}) ", r"#\1 ", line)
-            line = re.sub(r"\[([^\]]+)\]\((?!https?://)[^)]*\)", r"\1", line)
+            line = re.sub(r"\[([^\]]+)\]\(([^)]*)\)", _included_link, line)
         out.append(line)
     return "\n".join(out)
 
