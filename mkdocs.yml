@@ -52,6 +52,7 @@ nav:
   - Home: index.md
   - Getting started: getting_started.md
   - Concepts:
+      - Architecture: architecture.md
       - Continuing SAC: continuing_sac.md
       - Interventions: interventions.md
       - Tasks and resets: tasks.md

@@ -24,7 +24,8 @@ otherwise, so the window's reaches are ``R · 1000 / 100`` (checked to be a whol
 becomes a row of ``{out}/seed_{seed}/progress.csv`` as it arrives (a stopped run keeps its rows):
 ``time/total_timesteps``, ``continuing/avg_reward`` (R), ``continuing/goal_reaches`` (the count
 so far, as this project's runs log it), ``time/time_elapsed`` and ``time/fps``. Beside it,
-``config.yml`` (the label that :mod:`sb3_continuing.plot` and ``benchmarks/repro_table.py`` group
+``config.yml`` (the label that :mod:`sb3_continuing.experiments.plot` and
+``benchmarks/repro_table.py`` group
 by) and ``reference.json`` (the authors' commit, the command, the fix, the package versions, the
 CPU). The script's own TensorBoard folder goes to ``--work-dir`` (default
 ``runs/authors_reference``).

@@ -18,8 +18,8 @@ import numpy as np
 import torch as th
 
 from sb3_continuing import ContinuingSAC, make_env
-from sb3_continuing.checkpoint import verify_checkpoint, write_checkpoint
-from sb3_continuing.resume import load_checkpoint
+from sb3_continuing.runs.checkpoint import verify_checkpoint, write_checkpoint
+from sb3_continuing.runs.resume import load_checkpoint
 
 
 def main(task: str, size: int) -> None:

@@ -33,7 +33,7 @@ from _common import build, parse_task_args, positive_int, task_parser
 from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN
 
 from sb3_continuing import ContinuingSAC
-from sb3_continuing.fast_update import functional_actor, functional_critic
+from sb3_continuing.sac.fast_update import functional_actor, functional_critic
 
 LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
 

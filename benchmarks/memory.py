@@ -35,7 +35,7 @@ def fill(kind: str, size: int, obs_dim: int, action_dim: int, reset_period: int)
     from gymnasium import spaces
     from stable_baselines3.common.buffers import ReplayBuffer
 
-    from sb3_continuing.buffers import CompactReplayBuffer
+    from sb3_continuing.common.buffers import CompactReplayBuffer
 
     obs_space = spaces.Box(-np.inf, np.inf, shape=(obs_dim,), dtype=np.float64)
     act_space = spaces.Box(-0.4, 0.4, shape=(action_dim,), dtype=np.float32)

@@ -8,10 +8,10 @@ For each K of ``--agents``, two populations of the same seeds (filled as far as
 updates each (default ``max(8, 64 // K)``, after two untimed ones), as
 
 - ``committed``: the update as it is: each product oriented by
-  :func:`~sb3_continuing.stacked_update.stacked_linear` (a narrow result, at most 16 columns
-  and fewer than its rows, computed transposed as ``(Bᵀ·Aᵀ)ᵀ``: the heads' outputs and weight
-  gradients, the action-gradient through the critics' first layers; an inner dimension of 1,
-  the heads' input gradients, as a broadcast product);
+  :func:`~sb3_continuing.population.stacked_update.stacked_linear` (a narrow result, at most 16
+  columns and fewer than its rows, computed transposed as ``(Bᵀ·Aᵀ)ᵀ``: the heads' outputs and
+  weight gradients, the action-gradient through the critics' first layers; an inner dimension of
+  1, the heads' input gradients, as a broadcast product);
 - ``one torch.baddbmm per layer``: the same population with every layer's forward one
   ``torch.baddbmm`` and its backward autograd's two ``torch.bmm`` (the update before; at
   K = 1 the same as committed, which keeps ``torch.baddbmm`` for a population of one);
@@ -41,8 +41,9 @@ import torch as th
 from _common import check_tasks, positive_int
 from population import SETTINGS, cpu_model, matmul_gflops
 
-from sb3_continuing import ContinuingSACPopulation, make_env, stacked_update
-from sb3_continuing.stacked_update import StackedNet, StackedSAC, make_optimizer
+from sb3_continuing import ContinuingSACPopulation, make_env
+from sb3_continuing.population import stacked_update
+from sb3_continuing.population.stacked_update import StackedNet, StackedSAC, make_optimizer
 
 VARIANTS = ("committed", "one torch.baddbmm per layer", "twin critics as one [2K] stack")
 
@@ -53,7 +54,8 @@ def baddbmm_linear(x: th.Tensor, weight: th.Tensor, bias: th.Tensor) -> th.Tenso
 
 
 def orientation_difference(k: int, batch: int, shapes: list[tuple[int, int]]) -> float:
-    """The largest difference between :func:`~sb3_continuing.stacked_update.stacked_linear` and
+    """The largest difference between
+    :func:`~sb3_continuing.population.stacked_update.stacked_linear` and
     :func:`baddbmm_linear` (values and the three gradients, each relative to its largest value)
     on random ``[k, batch, in] @ [k, in, out]`` layers."""
     generator = th.Generator().manual_seed(0)

@@ -7,7 +7,7 @@ Runs the steps of ``ContinuingSAC.train()`` one by one (the model's own hooks, i
 order), times each part, and prints the median milliseconds per part of one update for the
 plain path (SB3's: single-tensor Adam, the actor loss back-propagated into the critics too,
 a Polyak loop, SB3's float64 replay buffer) and the fast path (``fast_update=True`` and
-:class:`~sb3_continuing.buffers.CompactReplayBuffer`), alternating the two. The clock is the
+:class:`~sb3_continuing.common.buffers.CompactReplayBuffer`), alternating the two. The clock is the
 process's CPU time by default (``--clock cpu``), so that other processes on a shared machine
 do not count; with ``--device cuda`` use ``--clock wall``.
 """
@@ -27,7 +27,7 @@ from _common import build, parse_task_args, positive_int, task_parser
 from stable_baselines3.common.utils import polyak_update
 
 from sb3_continuing import ContinuingSAC
-from sb3_continuing.fast_update import (
+from sb3_continuing.sac.fast_update import (
     critic_only_parameters,
     frozen_parameters,
     polyak_update_foreach,

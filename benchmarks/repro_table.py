@@ -1,7 +1,7 @@
 """Markdown tables of whole-run averages (mean ± standard error over runs) from run folders.
 
 The numbers of ``benchmarks.md``'s reproduction section come from this script, read from the
-same ``progress.csv``/``config.yml`` files the plots use (:mod:`sb3_continuing.plot`)::
+same ``progress.csv``/``config.yml`` files the plots use (:mod:`sb3_continuing.experiments.plot`)::
 
     python benchmarks/repro_table.py runs/repro/norms_critic/*/seed_*
     python benchmarks/repro_table.py runs/repro/norms_critic/*/seed_* \\
@@ -27,8 +27,8 @@ different steps are compared over the same steps)::
 
 With ``--claim``, ``--metric`` replaces the average reward in the whole-run and last-quarter
 columns and their test: ``--metric continuing/reach_rate`` (goal reaches per 1,000 steps, from
-the running count; :data:`sb3_continuing.plot.DERIVED_METRICS`) compares runs whose learning
-reward carries an action penalty by the task's own success.
+the running count; :data:`~sb3_continuing.experiments.plot.DERIVED_METRICS`) compares runs whose
+learning reward carries an action penalty by the task's own success.
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_continuing.plot import Run, check_metric, group_runs, load_run, truncated
+from sb3_continuing.experiments.plot import Run, check_metric, group_runs, load_run, truncated
 
 WALL_KEY = "time/time_elapsed"
 

@@ -45,7 +45,7 @@ from stable_baselines3.common.distributions import sum_independent_dims
 from torch.distributions import Normal
 
 from sb3_continuing import ContinuingSAC
-from sb3_continuing.fast_update import critic_only_parameters, frozen_parameters
+from sb3_continuing.sac.fast_update import critic_only_parameters, frozen_parameters
 
 
 class Worker:

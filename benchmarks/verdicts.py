@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from sb3_continuing.plot import Run, load_run, truncated
+from sb3_continuing.experiments.plot import Run, load_run, truncated
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAN = ROOT / "benchmarks" / "analysis_plan.yml"

@@ -7,8 +7,8 @@ For each seed the script trains continuing SAC on ``TASK-reset`` (the embodiment
 every ``reset_period`` steps) and on ``TASK-noreset`` (never), with the same hyper-parameters,
 into run folders ``LOG_DIR/TASK-reset/seed_S_1`` and ``LOG_DIR/TASK-noreset/seed_S_1``, then
 plots the average reward of each 1000-step window (``continuing/avg_reward`` of each run's
-``progress.csv``) with :mod:`sb3_continuing.plot`: per setting the runs sorted by their whole-run
-average, the median run thick, the first and last thin. It prints each setting's online
+``progress.csv``) with :mod:`sb3_continuing.experiments.plot`: per setting the runs sorted by their
+whole-run average, the median run thick, the first and last thin. It prints each setting's online
 performance (mean reward over the whole run). The paper's section 4 finding is that on continuing
 Reacher many no-reset runs learn much slower or fail. The same figure from the command line:
 ``python -m sb3_continuing.plot LOG_DIR/*/seed_* --out figures``.
@@ -24,7 +24,7 @@ import numpy as np
 import torch as th
 
 from sb3_continuing import ContinuingSAC, make_env
-from sb3_continuing.plot import load_run, plot_curves
+from sb3_continuing.experiments.plot import load_run, plot_curves
 
 METRIC = "continuing/avg_reward"
 

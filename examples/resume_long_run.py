@@ -5,10 +5,10 @@
     python examples/resume_long_run.py --steps 200000 --dir runs/long   # continues where it was
 
 A continuing run never ends, so it must survive a crash, and resuming must not put the robot
-back (a reset in disguise). :class:`~sb3_continuing.checkpoint.CheckpointCallback` writes the
+back (a reset in disguise). :class:`~sb3_continuing.runs.checkpoint.CheckpointCallback` writes the
 whole learning state (model, optimizers, replay buffer, R̄, interventions, random generators and
 the simulator itself) every ``--every`` steps and on SIGTERM / SIGINT;
-:func:`~sb3_continuing.resume.resume` loads the newest intact checkpoint and continues to the
+:func:`~sb3_continuing.runs.resume.resume` loads the newest intact checkpoint and continues to the
 run's total with the same trajectory as if it had never stopped.
 
 Run the same command again after a stop and it resumes. ``--interrupt-at K`` sends the script a
@@ -30,13 +30,13 @@ import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_continuing import ContinuingSAC, make_env
-from sb3_continuing.checkpoint import (
+from sb3_continuing.runs.checkpoint import (
     CheckpointCallback,
     checkpoint_step,
     latest_checkpoint,
     list_checkpoints,
 )
-from sb3_continuing.resume import resume
+from sb3_continuing.runs.resume import resume
 
 
 class SigtermAt(BaseCallback):

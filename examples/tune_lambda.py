@@ -21,9 +21,9 @@ import sys
 import optuna
 import torch as th
 
-from sb3_continuing.config import load_run_config
-from sb3_continuing.sweep import dashboard_command, label_objective
-from sb3_continuing.train import run_experiment
+from sb3_continuing.experiments.sweep import dashboard_command, label_objective
+from sb3_continuing.runs.config import load_run_config
+from sb3_continuing.runs.driver import run_experiment
 
 LAMBDA_RANGE = (1e-6, 0.1)  # the paper's range of λ
 

@@ -4,17 +4,18 @@
 >>> model = ContinuingSAC("MlpPolicy", make_env("ContinuingReacher-noreset"))
 """
 
-from sb3_continuing.callbacks import AlphaToggleCallback, NetworkResetCallback, RNDCallback
-from sb3_continuing.continuing_sac import ContinuingSAC
-from sb3_continuing.evaluation import DeployedEvalCallback, evaluate_continuing
-from sb3_continuing.interventions import PAPER_SETTINGS, paper_setting
-from sb3_continuing.policies import (
+from sb3_continuing import _moved  # noqa: F401  the module names before the rooms still import
+from sb3_continuing.common.step_metrics import ContinuingMetricsCallback
+from sb3_continuing.interventions.hooks import PAPER_SETTINGS, paper_setting
+from sb3_continuing.population.population import ContinuingSACPopulation
+from sb3_continuing.runs.evaluation import DeployedEvalCallback, evaluate_continuing
+from sb3_continuing.sac.callbacks import AlphaToggleCallback, NetworkResetCallback, RNDCallback
+from sb3_continuing.sac.continuing_sac import ContinuingSAC
+from sb3_continuing.sac.policies import (
     ContinuingCnnPolicy,
     ContinuingMultiInputPolicy,
     ContinuingSACPolicy,
 )
-from sb3_continuing.population import ContinuingSACPopulation
-from sb3_continuing.step_metrics import ContinuingMetricsCallback
 from wrappers import list_tasks, make_env
 
 __version__ = "0.1.0"

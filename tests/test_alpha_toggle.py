@@ -12,9 +12,9 @@ import torch as th
 from toy_envs import CountingEnv
 
 from sb3_continuing import ContinuingSAC
-from sb3_continuing.alpha_toggle import AlphaToggle
-from sb3_continuing.callbacks import AlphaToggleCallback
-from sb3_continuing.q_scaling import QScale
+from sb3_continuing.interventions.alpha_toggle import AlphaToggle
+from sb3_continuing.interventions.q_scaling import QScale
+from sb3_continuing.sac.callbacks import AlphaToggleCallback
 
 TINY = dict(policy_kwargs=dict(net_arch=[16]), batch_size=8, seed=0)
 

@@ -13,9 +13,12 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 from toy_envs import CountingEnv
 
 from sb3_continuing import ContinuingSAC
-from sb3_continuing.adaptive_target_entropy import AdaptiveTargetEntropy, adapt_coefficient
-from sb3_continuing.policies import SquashedLogStd
-from sb3_continuing.rnd import RND
+from sb3_continuing.interventions.adaptive_target_entropy import (
+    AdaptiveTargetEntropy,
+    adapt_coefficient,
+)
+from sb3_continuing.interventions.rnd import RND
+from sb3_continuing.sac.policies import SquashedLogStd
 from wrappers.action_penalty import ObservationRange
 
 TINY: dict[str, Any] = dict(
@@ -325,7 +328,7 @@ def test_agent_scope_reset_sets_r_bar_to_zero_and_alpha_to_one() -> None:
 
 
 def test_agent_scope_reset_right_after_the_reset_step_by_hand() -> None:
-    from sb3_continuing.network_reset import reset_networks
+    from sb3_continuing.interventions.network_reset import reset_networks
 
     model = ContinuingSAC(
         "MlpPolicy", CountingEnv(), network_reset_interval=1000, network_reset_scope="agent", **TINY
@@ -481,7 +484,7 @@ def _orthogonal(linear: th.nn.Linear) -> bool:
 
 
 def test_ortho_init_draws_orthogonal_weights_and_zero_biases_also_at_a_reset() -> None:
-    from sb3_continuing.network_reset import reset_networks
+    from sb3_continuing.interventions.network_reset import reset_networks
 
     kwargs = dict(policy_kwargs=dict(net_arch=[16, 8], ortho_init=True), seed=0)
     model = ContinuingSAC("MlpPolicy", CountingEnv(), network_reset_interval=1000, **kwargs)

@@ -9,8 +9,13 @@ from pathlib import Path
 import pytest
 
 from sb3_continuing import ContinuingSAC
-from sb3_continuing.config import ConfigError, load_experiment, load_run_config, shipped_experiments
-from sb3_continuing.train import build_model
+from sb3_continuing.runs.config import (
+    ConfigError,
+    load_experiment,
+    load_run_config,
+    shipped_experiments,
+)
+from sb3_continuing.runs.driver import build_model
 
 PRESETS = ("paper", "authors_code")
 
@@ -65,7 +70,7 @@ def test_every_experiment_builds_under_both_presets(path: Path, preset: str) -> 
 
 
 def test_sweep_preset_reaches_every_worker_and_names_the_study(tmp_path: Path) -> None:
-    from sb3_continuing.sweep import build_parser, load_sweep_experiment, spec_from_args
+    from sb3_continuing.experiments.sweep import build_parser, load_sweep_experiment, spec_from_args
 
     conf = "zoo_configs/experiments/alpha_toggle.yml"
     args = ["-conf", conf, "--budget", "smoke", "--log-dir", str(tmp_path)]

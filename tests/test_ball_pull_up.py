@@ -12,7 +12,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3 import SAC
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-from sb3_continuing.extractors import (
+from sb3_continuing.common.extractors import (
     ResNet18,
     ResNet18Extractor,
     SmallCNNExtractor,

@@ -11,7 +11,7 @@ from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
 from toy_envs import CountingEnv
 
 from sb3_continuing import ContinuingSAC
-from sb3_continuing.buffers import CompactReplayBuffer
+from sb3_continuing.common.buffers import CompactReplayBuffer
 
 OBS = spaces.Box(-np.inf, np.inf, shape=(3,), dtype=np.float64)
 ACT = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)

@@ -20,7 +20,7 @@ from stable_baselines3.common.monitor import Monitor
 from toy_envs import CountingEnv
 
 from sb3_continuing import ContinuingSAC, make_env
-from sb3_continuing.checkpoint import (
+from sb3_continuing.runs.checkpoint import (
     BUFFER_FILE,
     MANIFEST,
     MODEL_FILE,
@@ -33,7 +33,7 @@ from sb3_continuing.checkpoint import (
     verify_checkpoint,
     write_checkpoint,
 )
-from sb3_continuing.resume import load_checkpoint, open_logger, trim_progress_csv
+from sb3_continuing.runs.resume import load_checkpoint, open_logger, trim_progress_csv
 
 TINY = dict(
     learning_starts=20,
@@ -86,7 +86,7 @@ def test_manifest_holds_sizes_and_sha256(three_checkpoints: Path) -> None:
     manifest = verify_checkpoint(folder)
     assert manifest["step"] == 250
     assert manifest["total_timesteps"] == 250
-    assert manifest["algo"] == "sb3_continuing.continuing_sac.ContinuingSAC"
+    assert manifest["algo"] == "sb3_continuing.sac.continuing_sac.ContinuingSAC"
     for name in (MODEL_FILE, BUFFER_FILE, STATE_FILE):
         data = (folder / name).read_bytes()
         assert manifest["files"][name] == {
@@ -315,7 +315,7 @@ def test_logs_reopen_without_doubled_steps(tmp_path: Path) -> None:
 
 # ----------------------------------------------------------------------------- the CLI
 def test_cli_resume_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-    from sb3_continuing.train import main
+    from sb3_continuing.cli.train import main
 
     cases = {
         ("--resume", str(tmp_path / "gone")): "does not exist",
@@ -331,8 +331,8 @@ def test_cli_resume_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFi
 
 
 def test_run_experiment_resumes_a_run_folder(tmp_path: Path) -> None:
-    from sb3_continuing.config import load_run_config
-    from sb3_continuing.train import load_run_dir_config, run_experiment
+    from sb3_continuing.runs.config import load_run_config
+    from sb3_continuing.runs.driver import load_run_dir_config, run_experiment
 
     hyper = {k: v for k, v in TINY.items() if k not in ("seed", "device")}
     config = load_run_config(

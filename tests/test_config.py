@@ -11,7 +11,7 @@ from torch import nn
 
 import wrappers
 from sb3_continuing import ContinuingSAC
-from sb3_continuing.config import (
+from sb3_continuing.runs.config import (
     BUDGETS,
     OPTIONAL_BUDGETS,
     SWITCHES,
@@ -32,7 +32,7 @@ from sb3_continuing.config import (
 # interventions are being written). A switch that resolves to any *other* unknown keyword fails
 # here; once a keyword lands, test_pending_keywords_are_still_pending asks to remove it.
 PENDING_KEYWORDS: set[str] = set()
-# policy_kwargs of the normalized policies (sb3_continuing/policies.py), pending until
+# policy_kwargs of the normalized policies (sb3_continuing/sac/policies.py), pending until
 # ContinuingSAC's "MlpPolicy" is that policy.
 PENDING_POLICY_KEYWORDS: set[str] = set()
 # Tasks named by experiment files that the task registry does not have yet.

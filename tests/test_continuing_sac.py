@@ -12,7 +12,7 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from toy_envs import CountingEnv
 
 from sb3_continuing import ContinuingSAC, make_env
-from sb3_continuing.average_reward import AverageReward
+from sb3_continuing.sac.average_reward import AverageReward
 
 TINY = dict(policy_kwargs=dict(net_arch=[16, 16]), batch_size=8, seed=0)
 

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from sb3_continuing import demo
-from sb3_continuing.cli import script_command
+from sb3_continuing.cli import demo
+from sb3_continuing.runs.command_line import script_command
 
 
 def test_script_command_names_the_script_beside_this_python(

@@ -11,7 +11,7 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from toy_envs import CountingEnv
 
 from sb3_continuing import ContinuingSAC
-from sb3_continuing.policy_objective import policy_loss
+from sb3_continuing.interventions.policy_objective import policy_loss
 
 TINY = dict(policy_kwargs=dict(net_arch=[16]), batch_size=8, seed=0)
 

@@ -145,7 +145,7 @@ def capped_learn(monkeypatch: pytest.MonkeyPatch) -> None:
     and a population's ``learn()`` too."""
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
-    from sb3_continuing.population import ContinuingSACPopulation
+    from sb3_continuing.population.population import ContinuingSACPopulation
 
     for cls in (OffPolicyAlgorithm, ContinuingSACPopulation):
         original = cls.learn
@@ -240,7 +240,7 @@ def _require_argparse(source: Path) -> None:
     """The check runs the command until it has parsed its arguments: a command that does not
     parse them with argparse would run for real, so it cannot be checked (or documented)."""
     text = source.read_text(encoding="utf-8")
-    assert re.search(r"ArgumentParser|import main\b", text), (
+    assert re.search(r"ArgumentParser|\bparse_args\(|import main\b", text), (
         f"{source.name} does not parse its command line with argparse: "
         "the docs test cannot check its flags without running it"
     )

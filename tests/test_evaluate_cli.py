@@ -9,9 +9,9 @@ import pytest
 from test_video import _egl_or_skip, _frames
 
 from sb3_continuing import ContinuingSAC, evaluate_continuing, make_env
-from sb3_continuing.config import load_run_config
-from sb3_continuing.evaluate import evaluate_run, main
-from sb3_continuing.train import run_experiment
+from sb3_continuing.cli.evaluate import evaluate_run, main
+from sb3_continuing.runs.config import load_run_config
+from sb3_continuing.runs.driver import run_experiment
 
 TINY = {
     "learning_starts": 50,

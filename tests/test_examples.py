@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from sb3_continuing.sweep import dashboard_command
+from sb3_continuing.experiments.sweep import dashboard_command
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"

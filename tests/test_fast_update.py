@@ -13,7 +13,7 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.utils import polyak_update
 
 from sb3_continuing import ContinuingSAC
-from sb3_continuing.fast_update import (
+from sb3_continuing.sac.fast_update import (
     action_log_prob,
     critic_only_parameters,
     frozen_parameters,

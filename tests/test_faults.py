@@ -28,14 +28,14 @@ from stable_baselines3.common.callbacks import BaseCallback
 from toy_envs import CountingEnv
 
 from sb3_continuing import ContinuingSAC, make_env
-from sb3_continuing.checkpoint import (
+from sb3_continuing.common.nan_guard import NonFiniteTrainingError
+from sb3_continuing.runs.checkpoint import (
     CheckpointCallback,
     latest_checkpoint,
     list_checkpoints,
     write_checkpoint,
 )
-from sb3_continuing.nan_guard import NonFiniteTrainingError
-from sb3_continuing.resume import load_checkpoint, resume
+from sb3_continuing.runs.resume import load_checkpoint, resume
 
 INTERVAL = 50
 TINY = dict(
@@ -256,7 +256,7 @@ def test_a_raise_in_a_resumed_sac_run_gives_back_the_handlers_and_the_lock(tmp_p
 
 # ----------------------------------------------------------------------------- SIGKILL
 def worker(ckpt: Path, progress: Path, slow_at: int) -> None:
-    import sb3_continuing.checkpoint as checkpoint_module
+    import sb3_continuing.runs.checkpoint as checkpoint_module
 
     th.set_num_threads(1)
     fsync = checkpoint_module._fsync_path

@@ -12,8 +12,8 @@ import torch as th
 from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
 
 from sb3_continuing import ContinuingSAC, make_env
-from sb3_continuing.callbacks import AlphaToggleCallback, NetworkResetCallback, RNDCallback
-from sb3_continuing.interventions import PAPER_SETTINGS, paper_setting
+from sb3_continuing.interventions.hooks import PAPER_SETTINGS, paper_setting
+from sb3_continuing.sac.callbacks import AlphaToggleCallback, NetworkResetCallback, RNDCallback
 
 TINY = dict(batch_size=8, learning_starts=400, log_interval_steps=250, seed=0)
 TINY_POLICY = dict(net_arch=[8])

@@ -12,8 +12,8 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from toy_envs import CountingEnv
 
 from sb3_continuing import ContinuingSAC
-from sb3_continuing.callbacks import NetworkResetCallback
-from sb3_continuing.network_reset import NetworkReset, reinitialize_
+from sb3_continuing.interventions.network_reset import NetworkReset, reinitialize_
+from sb3_continuing.sac.callbacks import NetworkResetCallback
 
 TINY = dict(policy_kwargs=dict(net_arch=[16]), batch_size=8, seed=0, learning_starts=20)
 

@@ -45,7 +45,7 @@ def test_wheel_holds_the_configs_and_finds_them(tmp_path: Path) -> None:
     assert sorted(n for n in names if n.startswith("zoo_configs/")) == shipped
     zipfile.ZipFile(wheel).extractall(tmp_path / "site")
     code = (
-        "import sys; sys.path.insert(0, sys.argv[1]); import sb3_continuing.config as c; "
+        "import sys; sys.path.insert(0, sys.argv[1]); import sb3_continuing.runs.config as c; "
         "assert c.__file__.startswith(sys.argv[1]), c.__file__; "
         "print(c.load_run_config('ContinuingReacher-noreset').preset, "
         "len(c.shipped_experiments())); "

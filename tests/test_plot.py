@@ -10,10 +10,10 @@ import pandas as pd
 import pytest
 import yaml
 
-from sb3_continuing import plot
-from sb3_continuing.config import load_run_config
-from sb3_continuing.plot import iqm_scores, load_run, main, sorted_by_average
-from sb3_continuing.train import run_experiment
+from sb3_continuing.experiments import plot
+from sb3_continuing.experiments.plot import iqm_scores, load_run, main, sorted_by_average
+from sb3_continuing.runs.config import load_run_config
+from sb3_continuing.runs.driver import run_experiment
 
 
 def _fake_run(path: Path, values: list[float], setting: str, switches: dict | None = None) -> Path:

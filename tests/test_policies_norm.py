@@ -16,7 +16,7 @@ from torch import nn
 from toy_envs import CountingEnv
 
 from sb3_continuing import ContinuingSAC
-from sb3_continuing.policies import (
+from sb3_continuing.sac.policies import (
     ContinuingMultiInputPolicy,
     ContinuingSACPolicy,
     PNorm,

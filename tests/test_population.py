@@ -18,7 +18,7 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from torch.overrides import TorchFunctionMode
 
 from sb3_continuing import ContinuingSAC, ContinuingSACPopulation, make_env
-from sb3_continuing.stacked_update import noise_draws, stacked_linear
+from sb3_continuing.population.stacked_update import noise_draws, stacked_linear
 
 ENV = "ContinuingReacher-noreset"
 SMALL: dict[str, Any] = dict(
@@ -480,8 +480,8 @@ def _assert_same_agents(a: ContinuingSACPopulation, b: ContinuingSACPopulation) 
 def test_a_population_rebuilt_from_its_agents_checkpoints_goes_on_bit_for_bit(
     per_agent: dict[str, list[Any]] | None, tmp_path: Path
 ) -> None:
-    from sb3_continuing.checkpoint import write_checkpoint
-    from sb3_continuing.resume import PENDING, load_checkpoint
+    from sb3_continuing.runs.checkpoint import write_checkpoint
+    from sb3_continuing.runs.resume import PENDING, load_checkpoint
 
     keywords = {**SMALL, "buffer_size": 60, "policy_delay": 2}  # the buffer wraps by step 100
     a = ContinuingSACPopulation("MlpPolicy", ENV, seeds=[0, 1], per_agent=per_agent, **keywords)
@@ -511,9 +511,9 @@ def test_part_of_a_population_rebuilt_from_checkpoints_goes_on_as_if_the_rest_we
     """Agents 0 and 2 of a population of 3, rebuilt as a population of 2 from their checkpoints
     (a sweep worker that holds only them), go on bit for bit as the population of 3 does once
     agent 1 is dropped: the same agents, the same smaller stack."""
-    from sb3_continuing.checkpoint import write_checkpoint
-    from sb3_continuing.population import renumber_states
-    from sb3_continuing.resume import PENDING, load_checkpoint
+    from sb3_continuing.population.population import renumber_states
+    from sb3_continuing.runs.checkpoint import write_checkpoint
+    from sb3_continuing.runs.resume import PENDING, load_checkpoint
 
     keywords = {**SMALL, "buffer_size": 60}
     rates = dict(learning_rate=[1e-3, 5e-4, 3e-4])
@@ -537,7 +537,7 @@ def test_part_of_a_population_rebuilt_from_checkpoints_goes_on_as_if_the_rest_we
 
 
 def test_renumber_states_refuses_agents_of_two_populations_or_one_agent_twice() -> None:
-    from sb3_continuing.population import renumber_states
+    from sb3_continuing.population.population import renumber_states
 
     a = ContinuingSACPopulation("MlpPolicy", ENV, seeds=[0, 1], **SMALL)
     b = ContinuingSACPopulation("MlpPolicy", ENV, seeds=[0, 2], **SMALL)

@@ -19,14 +19,14 @@ import torch as th
 import yaml
 
 from sb3_continuing import ContinuingSAC
-from sb3_continuing.checkpoint import (
+from sb3_continuing.experiments.population_sweep import Point, population_key, take_population
+from sb3_continuing.experiments.sweep import SweepSpec, load_sweep_experiment, run_sweep, work
+from sb3_continuing.runs.checkpoint import (
     CheckpointWarning,
     checkpoint_step,
     latest_checkpoint,
     list_checkpoints,
 )
-from sb3_continuing.population_sweep import Point, population_key, take_population
-from sb3_continuing.sweep import SweepSpec, load_sweep_experiment, run_sweep, work
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = {
@@ -357,7 +357,7 @@ def test_a_population_resumed_by_a_smaller_worker_goes_on_as_smaller_populations
     """A population of 3 stopped mid-run, resumed by a worker of ``--agents-per-process 2``:
     two of its agents go on as a population of 2 rebuilt from their checkpoints, the third on
     its own, each from where it stopped."""
-    from sb3_continuing.population_sweep import _population_of
+    from sb3_continuing.experiments.population_sweep import _population_of
 
     exp = _experiment(tmp_path / "e.yml", SETTINGS[:1], seeds=3, steps=600)
     name = f"smaller-{uuid.uuid4().hex[:8]}"
@@ -393,7 +393,7 @@ def test_a_population_resumed_by_a_smaller_worker_goes_on_as_smaller_populations
 
 
 def test_agents_per_process_is_checked_in_one_line(capsys: pytest.CaptureFixture) -> None:
-    from sb3_continuing.sweep import main
+    from sb3_continuing.experiments.sweep import main
 
     conf = str(ROOT / "zoo_configs/experiments/penalties.yml")
     assert main(["-conf", conf, "--budget", "smoke", "--agents-per-process", "0"]) == 2
@@ -404,8 +404,9 @@ def test_agents_per_process_is_checked_in_one_line(capsys: pytest.CaptureFixture
 
 
 def test_held_points_that_do_not_fit_the_population_go_back_to_the_queue(tmp_path: Path) -> None:
-    from sb3_continuing.population_sweep import _ask, next_population
-    from sb3_continuing.sweep import create_sweep_study, open_study
+    from sb3_continuing.experiments.population_sweep import next_population
+    from sb3_continuing.experiments.sweep import ask_grid_point as _ask
+    from sb3_continuing.experiments.sweep import create_sweep_study, open_study
 
     exp_file = _experiment(tmp_path / "e.yml", [SETTINGS[0], SETTINGS[2]], seeds=2, steps=200)
     spec = _spec(exp_file, tmp_path, 2)
@@ -440,8 +441,9 @@ def test_a_trial_that_drew_a_point_given_back_is_skipped(
     """The race that two workers once ran into: one worker's ask draws a point (the grid
     sampler counts a waiting point as unvisited) while the other gives that point back. The
     new trial is the duplicate (skipped); the given-back one still trains the point."""
-    from sb3_continuing.population_sweep import _ask, next_population
-    from sb3_continuing.sweep import create_sweep_study, open_study
+    from sb3_continuing.experiments.population_sweep import next_population
+    from sb3_continuing.experiments.sweep import ask_grid_point as _ask
+    from sb3_continuing.experiments.sweep import create_sweep_study, open_study
 
     exp_file = _experiment(tmp_path / "e.yml", [SETTINGS[0], SETTINGS[2]], seeds=2, steps=200)
     spec = _spec(exp_file, tmp_path, 2)
@@ -476,7 +478,7 @@ def test_a_trial_that_drew_a_point_given_back_is_skipped(
 def test_two_workers_finish_two_kinds_of_point_in_populations_of_one_kind(
     tmp_path: Path,
 ) -> None:
-    from sb3_continuing.checkpoint import verify_checkpoint
+    from sb3_continuing.runs.checkpoint import verify_checkpoint
 
     exp = _experiment(tmp_path / "e.yml", [SETTINGS[0], SETTINGS[2]], seeds=2, steps=600)
     spec = _spec(exp, tmp_path, 2, poll_s=0.5)
@@ -499,8 +501,8 @@ def test_a_pruned_agent_leaves_its_population_and_its_trial_is_pruned(tmp_path: 
     """A point whose report says stop (a tuning trial's pruner) at its window of step 200:
     its trial is PRUNED with the run of a pruned single run (rows to 200, checkpoint,
     model.zip); the others go on to the end in the smaller population."""
-    from sb3_continuing.population_sweep import PointSource, sweep_points, work_population
-    from sb3_continuing.sweep import create_sweep_study, open_study
+    from sb3_continuing.experiments.population_sweep import PointSource, work_population
+    from sb3_continuing.experiments.sweep import create_sweep_study, open_study, sweep_points
 
     exp_file = _experiment(tmp_path / "e.yml", SETTINGS[:1], seeds=3, steps=400)
     spec = _spec(exp_file, tmp_path, 3)

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from sb3_continuing import ContinuingSAC
-from sb3_continuing.resume import load_checkpoint, resume
+from sb3_continuing.runs.resume import load_checkpoint, resume
 
 FIXTURE = Path(__file__).resolve().parent / "fixtures" / "pre_redesign"
 EXPECTED = json.loads((FIXTURE / "expected.json").read_text())

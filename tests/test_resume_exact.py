@@ -176,8 +176,8 @@ def worker(mode: str, out_dir: Path, ckpt_root: Path) -> None:
 
     th.set_num_threads(1)
     from sb3_continuing import ContinuingSAC, make_env
-    from sb3_continuing.checkpoint import CheckpointCallback
-    from sb3_continuing.resume import resume
+    from sb3_continuing.runs.checkpoint import CheckpointCallback
+    from sb3_continuing.runs.resume import resume
 
     for name, task, extra in CASES:
         recorder = _recorder()
@@ -198,7 +198,7 @@ def worker(mode: str, out_dir: Path, ckpt_root: Path) -> None:
         elif mode == "naive" and name == "noreset":
             # What a user gets from SB3's save/load alone: the env is reset on load. The
             # checkpoint at N by name: "second" may be writing the one at 2N meanwhile.
-            from sb3_continuing.checkpoint import _load, restore_buffer
+            from sb3_continuing.runs.checkpoint import _load, restore_buffer
 
             folder = ckpt / f"step_{N:012d}"
             model = ContinuingSAC.load(folder / "model.zip", env=make_env(task), device="cpu")

@@ -13,8 +13,8 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from toy_envs import CountingEnv
 
 from sb3_continuing import ContinuingSAC
-from sb3_continuing.callbacks import RNDCallback
-from sb3_continuing.rnd import RND, RunningMeanStd
+from sb3_continuing.interventions.rnd import RND, RunningMeanStd
+from sb3_continuing.sac.callbacks import RNDCallback
 
 SMALL_RND = dict(hidden_dim=32, output_dim=16)
 TINY = dict(policy_kwargs=dict(net_arch=[16]), batch_size=8, seed=0)

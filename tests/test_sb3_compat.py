@@ -18,9 +18,10 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from toy_envs import ScriptedResetsEnv
 
 from sb3_continuing import ContinuingSAC, make_env
-from sb3_continuing.buffers import CompactReplayBuffer
-from sb3_continuing.config import ConfigError, load_run_config, replay_buffer_class
-from sb3_continuing.train import load_run_dir_config, main
+from sb3_continuing.cli.train import main
+from sb3_continuing.common.buffers import CompactReplayBuffer
+from sb3_continuing.runs.config import ConfigError, load_run_config, replay_buffer_class
+from sb3_continuing.runs.driver import load_run_dir_config
 
 SMALL = dict(policy_kwargs=dict(net_arch=[32]), seed=0)
 

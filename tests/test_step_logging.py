@@ -14,7 +14,7 @@ from stable_baselines3 import SAC
 from toy_envs import CountingEnv
 
 from sb3_continuing import ContinuingMetricsCallback, ContinuingSAC, make_env
-from sb3_continuing.step_metrics import StepMetrics
+from sb3_continuing.common.step_metrics import StepMetrics
 
 KEYS = [
     "continuing/avg_reward",
@@ -211,7 +211,7 @@ def test_learn_in_chunks_keeps_one_tensorboard_writer_open(tmp_path: Path) -> No
 
 
 def test_the_monitor_keeps_constant_memory_without_resets() -> None:
-    from sb3_continuing.monitor import ContinuingMonitor, RewardSum
+    from sb3_continuing.common.monitor import ContinuingMonitor, RewardSum
 
     model = ContinuingSAC(
         "MlpPolicy",

@@ -32,7 +32,7 @@ import pandas as pd
 import pytest
 import yaml
 
-from sb3_continuing.sweep import grid_status, make_storage
+from sb3_continuing.experiments.sweep import grid_status, make_storage
 
 pytestmark = pytest.mark.slow
 

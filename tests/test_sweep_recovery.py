@@ -20,14 +20,14 @@ import pandas as pd
 import pytest
 import yaml
 
-from sb3_continuing.sweep import (
+from sb3_continuing.experiments.sweep import (
     METRIC_NAME,
     SweepSpec,
     dashboard_command,
     grid_status,
     run_sweep,
 )
-from sb3_continuing.tune import TuneSpec, run_tuning
+from sb3_continuing.experiments.tune import TuneSpec, run_tuning
 
 ROOT = Path(__file__).resolve().parent.parent
 TINY = {
@@ -191,7 +191,7 @@ def test_ctrl_c_in_a_single_process_tune_resumes_the_trial_next_time(tmp_path: P
 def test_a_failed_point_is_retried_then_rerun_by_the_same_command_after_a_fix(
     tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:
-    from sb3_continuing.sweep import main
+    from sb3_continuing.experiments.sweep import main
 
     good = {"name": "good", "env": "ContinuingReacher-noreset"}
     bad = {"name": "bad", "env": "ContinuingReacher-noreset"}
@@ -225,7 +225,7 @@ def test_a_failed_point_is_retried_then_rerun_by_the_same_command_after_a_fix(
 def test_max_retries_zero_leaves_the_point_and_the_old_spelling_still_works(
     tmp_path: Path,
 ) -> None:
-    from sb3_continuing.sweep import build_parser, spec_from_args
+    from sb3_continuing.experiments.sweep import build_parser, spec_from_args
 
     exp = _experiment(
         tmp_path / "exp.yml", [{"name": "bad", "env": "ContinuingReacher-noreset"}], 1, 100
@@ -304,14 +304,14 @@ def test_a_trial_that_draws_a_queued_point_is_skipped_and_the_queued_trial_train
     """The grid sampler counts a ``WAITING`` trial's point as unvisited, so a worker's new trial
     can draw the point that a retry (or a population worker's give-back) has queued: that trial
     is the duplicate, skipped, and the queued one, asked next, is the point's to train."""
-    from sb3_continuing.sweep import (
+    from sb3_continuing.experiments.sweep import (
         create_sweep_study,
         holder_of,
         load_sweep_experiment,
         open_study,
         run_point,
     )
-    from sb3_continuing.trials import queue_retry
+    from sb3_continuing.experiments.trials import queue_retry
 
     spec = _plain_sweep(tmp_path, "race", seeds=2)
     exp = load_sweep_experiment(spec)
@@ -346,7 +346,11 @@ def test_a_trial_that_draws_a_queued_point_is_skipped_and_the_queued_trial_train
 def test_a_trial_holds_its_point_from_the_moment_it_is_asked(tmp_path: Path) -> None:
     """Before a trial has suggested its setting and seed, its grid sampler's ``grid_id`` says
     which point it drew: a later trial of that point is the duplicate."""
-    from sb3_continuing.sweep import create_sweep_study, holder_of, load_sweep_experiment
+    from sb3_continuing.experiments.sweep import (
+        create_sweep_study,
+        holder_of,
+        load_sweep_experiment,
+    )
 
     spec = _plain_sweep(tmp_path, "asked", seeds=2)
     study = create_sweep_study(spec, load_sweep_experiment(spec))
@@ -372,8 +376,12 @@ def test_of_two_queued_copies_of_a_point_the_first_trains_it(tmp_path: Path) -> 
     (never both, which would leave the point untrained)."""
     import dataclasses
 
-    from sb3_continuing.sweep import create_sweep_study, holder_of, load_sweep_experiment
-    from sb3_continuing.trials import queue_retry
+    from sb3_continuing.experiments.sweep import (
+        create_sweep_study,
+        holder_of,
+        load_sweep_experiment,
+    )
+    from sb3_continuing.experiments.trials import queue_retry
 
     spec = _plain_sweep(tmp_path, "twice", seeds=1)
     key = ("plain", 0)

@@ -22,11 +22,11 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_continuing import ContinuingSAC, make_env
-from sb3_continuing.config import load_run_config, parse_hyperparams_overrides
-from sb3_continuing.train import (
+from sb3_continuing.cli.train import main
+from sb3_continuing.runs.config import load_run_config, parse_hyperparams_overrides
+from sb3_continuing.runs.driver import (
     config_from_args,
     load_run_dir_config,
-    main,
     next_run_dir,
     parse_args,
     run_experiment,
@@ -131,7 +131,7 @@ def test_a_refused_config_callback_closes_the_run(tmp_path: Path) -> None:
     threads = set(threading.enumerate())
     cfg = load_run_config("ContinuingReacher-noreset", n_timesteps=100, seed=0)
     refused = {"eval_env": "ContinuingReacher-reset", "eval_every_steps": 0}
-    cfg.callback.append(("sb3_continuing.evaluation.DeployedEvalCallback", refused))
+    cfg.callback.append(("sb3_continuing.runs.evaluation.DeployedEvalCallback", refused))
     with pytest.raises(ValueError, match="eval_every_steps must be a positive int, got 0"):
         run_experiment(cfg, run_dir=tmp_path / "run")
     assert (tmp_path / "run" / "progress.csv").is_file()
@@ -159,8 +159,8 @@ def test_deployed_eval_flag(tmp_path: Path) -> None:
 
 
 @pytest.mark.skipif(
-    importlib.util.find_spec("sb3_continuing.video") is None,
-    reason="sb3_continuing.video (VideoRecorderCallback) is not there; --video-every is wired",
+    importlib.util.find_spec("sb3_continuing.runs.video") is None,
+    reason="sb3_continuing.runs.video (VideoRecorderCallback) is not there; --video-every is wired",
 )
 def test_video_flag(tmp_path: Path) -> None:
     argv = ["--env", "ContinuingReacher-noreset", "--seed", "0", "-n", "200", "-f", str(tmp_path)]
@@ -454,7 +454,7 @@ def test_trained_agent_continues_a_saved_model_in_a_new_run(tmp_path: Path) -> N
 
 
 def test_optimize_hands_over_to_tune(monkeypatch: pytest.MonkeyPatch) -> None:
-    from sb3_continuing import tune
+    from sb3_continuing.experiments import tune
 
     seen: list[list[str]] = []
     monkeypatch.setattr(tune, "main", lambda argv: seen.append(list(argv)) or 0)
@@ -477,7 +477,7 @@ def test_optimize_hands_over_to_tune(monkeypatch: pytest.MonkeyPatch) -> None:
 def test_the_printed_resume_command_runs_without_an_activated_environment(
     tmp_path: Path,
 ) -> None:
-    from sb3_continuing.train import resume_command
+    from sb3_continuing.runs.driver import resume_command
 
     run = tmp_path / "runs" / "my run"
     command = shlex.split(resume_command(run))

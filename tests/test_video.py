@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from stable_baselines3 import SAC
 
-from sb3_continuing.video import VideoRecorderCallback, write_mp4
+from sb3_continuing.runs.video import VideoRecorderCallback, write_mp4
 from wrappers import make_env
 
 

@@ -11,9 +11,10 @@ A page asks for a generated part with an HTML comment on a line of its own:
   (the module docstring is each task family's documentation);
 - ``<!-- generated: include FILE -->``: a Markdown file of the repository, such as
   ``benchmarks.md``, with its headings one level down (measured tables live in one place);
-- ``<!-- generated: api PACKAGE [FIRST ...] -->``: a mkdocstrings section per module of
-  ``PACKAGE`` (the ``FIRST`` ones in that order, then the others sorted), so that a module that
-  lands is in the API reference without an edit here.
+- ``<!-- generated: api PACKAGE [--rooms] [FIRST ...] -->``: a mkdocstrings section per module of
+  ``PACKAGE`` (with ``--rooms``, of its sub-packages too, as ``ROOM.NAME``; the ``FIRST`` ones in
+  that order, then the others sorted), so that a module that lands is in the API reference
+  without an edit here.
 
 Modules are found on disk (``PACKAGE/*.py``), so a fresh clone documents exactly what is
 committed.
@@ -33,10 +34,17 @@ if str(ROOT) not in sys.path:  # document this checkout, not another installed c
 _MARKER = re.compile(r"^<!-- generated: (?P<what>[\w-]+)(?P<args>[^>]*)-->\s*$", re.MULTILINE)
 
 
-def modules(package: str) -> list[str]:
-    """Public modules of a package folder: ``PACKAGE/NAME.py`` without a leading ``_``."""
+def modules(package: str, rooms: bool = False) -> list[str]:
+    """Public modules of a package folder: ``PACKAGE/NAME.py`` as ``NAME``; with ``rooms``, those
+    of its sub-packages too, ``PACKAGE/ROOM/NAME.py`` as ``ROOM.NAME``; none with a leading
+    ``_``."""
     folder = ROOT / package.replace(".", "/")
-    return sorted(p.stem for p in folder.glob("*.py") if not p.stem.startswith("_"))
+    found = []
+    for path in folder.rglob("*.py") if rooms else folder.glob("*.py"):
+        parts = path.relative_to(folder).with_suffix("").parts
+        if not any(part.startswith("_") for part in parts):
+            found.append(".".join(parts))
+    return sorted(found)
 
 
 def _task_table() -> str:
@@ -132,8 +140,9 @@ def _task_modules() -> str:
 
 
 def _api(args: list[str]) -> str:
-    package, first = args[0], args[1:]
-    found = modules(package)
+    rooms = "--rooms" in args
+    package, *first = [a for a in args if a != "--rooms"]
+    found = modules(package, rooms)
     order = [m for m in first if m in found] + [m for m in found if m not in first]
     return "\n".join(_directive(f"{package}.{m}", 2) for m in order)
 
