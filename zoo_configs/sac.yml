@@ -1,7 +1,7 @@
 # Episodic SAC (plain stable_baselines3.SAC), the paper's baseline, in rl-baselines3-zoo's format.
 # Same layout as continuing_sac.yml. SB3's SAC has one learning rate for actor, critic and
 # temperature, so the paper's separate critic / temperature step sizes cannot be set here;
-# `log_interval_steps` goes to sb3_continuing.step_metrics.ContinuingMetricsCallback so the
+# `log_interval_steps` goes to sb3_continuing.common.step_metrics.ContinuingMetricsCallback so the
 # baseline logs the same continuing/* curves on the same step schedule.
 
 presets:
