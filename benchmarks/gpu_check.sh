@@ -7,7 +7,7 @@
 #     bash benchmarks/gpu_check.sh         # ~3-5 min after the machine has started
 #
 # It installs the carried wheels into /tmp/site, prints the GPU and the software, runs the
-# tests marked gpu (tests/test_population_gpu.py) and then `benchmarks/population.py --device
+# tests marked gpu (tests/population/test_population_gpu.py) and then `benchmarks/population.py --device
 # cuda --agents 1 8 16 32 64`, and writes both logs to $OUT (gpu_tests.log,
 # population_cuda.log), which the device tool brings back. benchmarks.md keeps the table with
 # the device it names. GPU_CHECK_AGENTS and GPU_CHECK_BENCH_ARGS change the benchmark's
@@ -34,7 +34,7 @@ print("python", sys.version.split()[0], "| torch", torch.__version__, "| cuda", 
       "|", torch.cuda.get_device_name() if torch.cuda.is_available() else "no CUDA device")
 print("gymnasium", gymnasium.__version__, "| mujoco", mujoco.__version__, "| sb3", stable_baselines3.__version__)
 PYEOF
-"$PY" -m pytest -p no:cacheprovider -m gpu -q -rs tests/test_population_gpu.py 2>&1 \
+"$PY" -m pytest -p no:cacheprovider -m gpu -q -rs tests/population/test_population_gpu.py 2>&1 \
     | tee -a "$OUT/gpu_tests.log"
 tests=${PIPESTATUS[0]}
 # shellcheck disable=SC2086  # the extra flags are words

@@ -941,7 +941,7 @@ def _pkw(name: str) -> Callable[[Any], dict[str, Any]]:
 
 #: The one place where experiment switch names meet model keyword names. Experiment files and
 #: the tuner use the switch names on the left; when an intervention's keyword is renamed, only
-#: the right-hand side here changes (and ``tests/test_config.py`` checks every shipped file
+#: the right-hand side here changes (and ``tests/runs/test_config.py`` checks every shipped file
 #: against :class:`~sb3_continuing.ContinuingSAC`'s signature).
 SWITCHES: dict[str, Switch] = {
     # SAC / continuing SAC hyper-parameters that figures sweep

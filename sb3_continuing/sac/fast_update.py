@@ -2,7 +2,7 @@
 
 SB3's SAC update (``stable_baselines3.SAC.train``) spends a large part of its time on work whose
 result is thrown away or that a fused kernel does in one pass. The pieces here remove that
-waste and keep the function the same (``tests/test_fast_update.py`` runs the fast and the plain
+waste and keep the function the same (``tests/sac/test_fast_update.py`` runs the fast and the plain
 update from one state on one batch and compares every parameter):
 
 - :func:`frozen_parameters`: the actor loss ``E[α·log π − min_j Q_j(s, π(s))]`` is
@@ -285,7 +285,7 @@ def min_q(critic: nn.Module, obs: th.Tensor, actions: th.Tensor, fast: bool = Tr
 # the module machinery, SB3's preprocessing and feature-extractor modules and, for the actor,
 # three distribution objects whose argument checks cost a tensor-to-Python sync each. For the
 # standard networks the same operations run below as plain function calls (same order, same
-# random draw, so the same values and gradients bit for bit: tests/test_fast_update.py).
+# random draw, so the same values and gradients bit for bit: tests/sac/test_fast_update.py).
 _LAYERS: weakref.WeakKeyDictionary[nn.Module, Any] = weakref.WeakKeyDictionary()
 
 

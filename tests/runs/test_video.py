@@ -10,29 +10,11 @@ import numpy as np
 import pytest
 from stable_baselines3 import SAC
 
+from video_frames import egl_or_skip as _egl_or_skip
+from video_frames import frames as _frames
+
 from sb3_continuing.runs.video import VideoRecorderCallback, write_mp4
 from wrappers import make_env
-
-
-def _egl_or_skip() -> None:
-    if os.environ.get("MUJOCO_GL", "") != "egl":
-        pytest.skip("set MUJOCO_GL=egl to render MuJoCo headless (tests/conftest.py does)")
-    try:
-        from mujoco.egl import GLContext
-
-        context = GLContext(16, 16)
-        context.make_current()
-        context.free()
-    except Exception as error:  # no EGL device or library on this machine
-        pytest.skip(f"EGL rendering is unavailable here: {error!r}")
-
-
-def _frames(path: str | Path) -> list[np.ndarray]:
-    reader = imageio.get_reader(str(path))
-    try:
-        return [np.asarray(frame) for frame in reader]
-    finally:
-        reader.close()
 
 
 def test_sac_run_writes_videos_of_the_training_stream(tmp_path: Path) -> None:

@@ -1,7 +1,7 @@
 """Populations on a GPU: buffers, networks and updates stay on the device (marked ``gpu``).
 
 Every test here is skipped, with the reason, where ``torch.cuda.is_available()`` is False; run
-them on a GPU machine with ``pytest -m gpu tests/test_population_gpu.py``.
+them on a GPU machine with ``pytest -m gpu tests/population/test_population_gpu.py``.
 """
 
 from __future__ import annotations

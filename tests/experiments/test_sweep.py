@@ -25,7 +25,7 @@ from sb3_continuing.experiments.sweep import (
     work,
 )
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 POSTGRES_URL = os.environ.get("SB3C_POSTGRES_URL", "postgresql://sb3c:sb3c@127.0.0.1:5432/sb3c")
 TINY = {
     "learning_starts": 50,

@@ -34,7 +34,7 @@ from typing import Any
 import pytest
 import yaml
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
 LEARN_CAP = 120  # steps of every learn() call of a docs example
 PAGES = sorted(p for p in DOCS.rglob("*.md"))

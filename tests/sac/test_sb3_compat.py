@@ -1,6 +1,6 @@
 """Code written for SB3's SAC runs with ContinuingSAC: small buffers, n-step returns, HER.
 
-(Every ``net_arch`` that SB3 accepts: ``tests/test_fast_update.py``.)
+(Every ``net_arch`` that SB3 accepts: ``tests/sac/test_fast_update.py``.)
 """
 
 from __future__ import annotations

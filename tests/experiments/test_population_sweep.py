@@ -28,7 +28,7 @@ from sb3_continuing.runs.checkpoint import (
     list_checkpoints,
 )
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 TINY = {
     "learning_starts": 50,
     "batch_size": 32,

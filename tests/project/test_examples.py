@@ -16,7 +16,7 @@ import pytest
 
 from sb3_continuing.experiments.sweep import dashboard_command
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"
 STEPS = 80
 

@@ -172,7 +172,7 @@ def test_benchmarks_md_tables_rebuild_from_the_committed_results(
     import re
     import shlex
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     pages = [root / "benchmarks.md", *sorted((root / "docs").rglob("*.md"))]
     pattern = r"<!-- repro_table: (.*?) -->\n```text\n(.*?)```"
     blocks = [b for page in pages for b in re.findall(pattern, page.read_text(), re.S)]

@@ -6,7 +6,8 @@ import shutil
 from pathlib import Path
 
 import pytest
-from test_video import _egl_or_skip, _frames
+from video_frames import egl_or_skip as _egl_or_skip
+from video_frames import frames as _frames
 
 from sb3_continuing import ContinuingSAC, evaluate_continuing, make_env
 from sb3_continuing.cli.evaluate import evaluate_run, main

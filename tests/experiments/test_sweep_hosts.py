@@ -36,7 +36,7 @@ from sb3_continuing.experiments.sweep import grid_status, make_storage
 
 pytestmark = pytest.mark.slow
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 HOSTS = ("host-a", "host-b")
 STEPS = 1000
 SETTINGS = [

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-PACKAGE = Path(__file__).resolve().parents[1] / "sb3_continuing"
+PACKAGE = Path(__file__).resolve().parents[2] / "sb3_continuing"
 ROOMS = ("common", "interventions", "sac", "population", "runs", "experiments", "cli")
 ALGORITHM = ROOMS[:4]
 

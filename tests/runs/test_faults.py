@@ -2,7 +2,7 @@
 the middle of writing one) loses at most one interval, NaN or inf stops training with a message
 naming the quantity and the step and leaves the last good checkpoint.
 
-Run as a script, this file is the SIGKILL worker: ``python tests/test_faults.py CKPT PROGRESS
+Run as a script, this file is the SIGKILL worker: ``python tests/runs/test_faults.py CKPT PROGRESS
 SLOW_AT`` trains ContinuingReacher with a checkpoint every 50 steps and writes its step to
 PROGRESS after every step (by rename, so a kill never leaves it empty); the checkpoint at step
 SLOW_AT (if > 0) pauses in the middle of its write and announces it in PROGRESS.writing.
@@ -284,7 +284,8 @@ def worker(ckpt: Path, progress: Path, slow_at: int) -> None:
 
 def _spawn(ckpt: Path, progress: Path, slow_at: int) -> subprocess.Popen:
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "MUJOCO_GL": "egl"}
-    env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).parent), env.get("PYTHONPATH", "")])
+    tests = Path(__file__).resolve().parents[1]  # toy_envs
+    env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).parent), str(tests), env.get("PYTHONPATH", "")])
     return subprocess.Popen(
         [sys.executable, __file__, str(ckpt), str(progress), str(slow_at)],
         env=env,

@@ -15,7 +15,7 @@ from sb3_continuing.experiments.sweep import (
 )
 from sb3_continuing.runs.config import load_experiment
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 NORMS = ROOT / "zoo_configs/experiments/norms_critic.yml"
 
 

@@ -358,7 +358,7 @@ def test_renders_rgb_array_headless(task: str) -> None:
     env.close()
 
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 SHIPPED = sorted(p.name for p in (REPO / "wrappers" / "assets").glob("*.xml"))
 
 

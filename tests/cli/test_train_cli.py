@@ -32,7 +32,7 @@ from sb3_continuing.runs.driver import (
     run_experiment,
 )
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 TINY = [
     "learning_starts:50",
     "batch_size:32",

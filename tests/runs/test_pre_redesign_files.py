@@ -20,7 +20,7 @@ import pytest
 from sb3_continuing import ContinuingSAC
 from sb3_continuing.runs.resume import load_checkpoint, resume
 
-FIXTURE = Path(__file__).resolve().parent / "fixtures" / "pre_redesign"
+FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "pre_redesign"
 EXPECTED = json.loads((FIXTURE / "expected.json").read_text())
 
 

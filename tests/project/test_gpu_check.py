@@ -11,7 +11,7 @@ from pathlib import Path
 
 import torch as th
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 TINY = "--steps 2 --sb3-steps 2 --warmup 1 --learning-starts 5 --threads 1"
 
 

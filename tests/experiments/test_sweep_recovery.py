@@ -29,7 +29,7 @@ from sb3_continuing.experiments.sweep import (
 )
 from sb3_continuing.experiments.tune import TuneSpec, run_tuning
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 TINY = {
     "learning_starts": 50,
     "batch_size": 32,

@@ -15,7 +15,7 @@ import pytest
 import yaml
 from benchmark_scripts import load_benchmark
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ be bitwise equal. Learning happens on both sides (``learning_starts`` < N), the 
 follows a schedule (so the resumed ``learn`` must continue the run's progress), and the
 ``-reset`` task crosses time-based resets (period 50) after the resume.
 
-Run as a script, this file is the worker: ``python tests/test_resume_exact.py MODE OUT CKPT``.
+Run as a script, this file is the worker: ``python tests/runs/test_resume_exact.py MODE OUT CKPT``.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The ``authors_code`` preset holds every setting of the authors' code, and every shipped
 experiment file builds under ``--preset paper`` and ``--preset authors_code`` (each runs at
-``--budget smoke`` under both in the slow ``tests/test_shipped_settings.py``)."""
+``--budget smoke`` under both in the slow ``tests/experiments/test_shipped_settings.py``)."""
 
 from __future__ import annotations
 
