@@ -109,6 +109,19 @@ tests:
     b:
       name: "RND, c_int = 0.3"
       runs: ["results/combined_final-short-authors_code/ContinuingReacher_rnd_c_int=0.3/seed_*"]
+# Descriptive comparisons (python benchmarks/verdicts.py --seeds NAME): no test, no verdict.
+comparisons:
+  R1:
+    claim: "the authors' own code with resets against this project's, over the same steps"
+    metric: reach_rate
+    steps: 200000
+    reference: none
+    a:
+      name: authors' code, with resets
+      runs: [results/authors_reference/ReacherNoReset-v5-reset/seed_*]
+    b:
+      name: with resets
+      runs: [results/r_bar_variance_ReacherNoReset-medium-authors_code/reset/seed_*]
 # Reference arms named in `reference` other than a / b / none: the runs that learning is
 # "recovered" to, cut at the test's T.
 references:

@@ -18,7 +18,9 @@ plan's ``family``, Fisher's exact test on the learned counts and the verdict's w
 - ``not reproduced``: a − b ≤ 0; ``contradicted``: a − b < 0 with corrected p < 0.05 (primary).
 
 ``--seeds TEST`` prints that test's runs one per row: onset (the first step of the first
-learned span; "–" if none), goal reaches to T, the metric and the state variance. The script
+learned span; "–" if none), goal reaches to T, the metric and the state variance. The plan's
+``comparisons`` (descriptive only, no test and no word: the authors' code against this
+project's) are printed that way only. The script
 stops with one line (exit 2) on a plan that names an unknown key, a test without runs, or a run
 that stopped before T.
 """
@@ -46,7 +48,15 @@ VARIANCE = "continuing/state_variance"
 METRICS = ("reach_rate", "state_variance")
 EXACT_LIMIT = 200_000  # relabellings enumerated; above it, this many random ones
 TEST_KEYS = {"claim", "metric", "steps", "reference", "a", "b", "interim"}
-PLAN_KEYS = {"learned", "primary_window", "variance_steps", "family", "tests", "references"}
+PLAN_KEYS = {
+    "learned",
+    "primary_window",
+    "variance_steps",
+    "family",
+    "tests",
+    "comparisons",
+    "references",
+}
 
 
 class PlanError(ValueError):
@@ -239,7 +249,7 @@ def load_plan(path: Path) -> dict[str, Any]:
     except OSError as error:
         raise PlanError(f"--plan {path}: {error.strerror}") from None
     _check_keys(str(path), plan, PLAN_KEYS)
-    for name, test in (plan.get("tests") or {}).items():
+    for name, test in {**(plan.get("tests") or {}), **(plan.get("comparisons") or {})}.items():
         _check_keys(f"{path}: test {name}", test, TEST_KEYS)
         for key in ("claim", "metric", "steps", "reference", "a", "b"):
             if key not in test:
@@ -273,7 +283,7 @@ def _runs(globs: Sequence[str], where: str, steps: int) -> list[Run]:
 
 def evaluate(plan: dict[str, Any], name: str) -> Result:
     """One test of the plan on its runs."""
-    test = plan["tests"][name]
+    test = {**(plan.get("comparisons") or {}), **plan["tests"]}[name]
     steps = int(test["steps"])
     span, needed = int(plan["learned"]["span"]), int(plan["learned"]["reaches"])
     window, first = int(plan["primary_window"]), int(plan["variance_steps"])
@@ -393,12 +403,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         plan = load_plan(args.plan)
         names = list(plan["tests"])
-        for name in (args.tests or []) + ([args.seeds] if args.seeds else []):
+        comparisons = list(plan.get("comparisons") or {})
+        for name in args.tests or []:
             if name not in names:
                 parser.error(f"unknown test {name!r}; the plan has: {', '.join(names)}")
+        if args.seeds and args.seeds not in names + comparisons:
+            parser.error(
+                f"unknown test {args.seeds!r}; the plan has: {', '.join(names + comparisons)}"
+            )
         if args.seeds:
             result = evaluate(plan, args.seeds)
-            metric = plan["tests"][args.seeds]["metric"]
+            metric = {**(plan.get("comparisons") or {}), **plan["tests"]}[args.seeds]["metric"]
             label = (
                 f"reaches per 1,000 steps, last {plan['primary_window']}"
                 if metric == "reach_rate"

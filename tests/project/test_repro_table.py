@@ -185,3 +185,33 @@ def test_benchmarks_md_tables_rebuild_from_the_committed_results(
         flags = [a for a in argv if "*" not in a]
         assert table.main([*dirs, *flags]) == 0
         assert capsys.readouterr().out == expected, args
+
+
+def test_first_difference_finds_the_first_step_that_differs(tmp_path: Path, capsys) -> None:
+    script = load_benchmark("first_difference")
+    for side, last in (("a", 0.2), ("b", 0.3)):
+        folder = tmp_path / side / "reset" / "seed_0"
+        folder.mkdir(parents=True)
+        pd.DataFrame(
+            {
+                "time/total_timesteps": [1000, 2000, 3000, 4000],
+                "continuing/avg_reward": [0.0, 0.1, last, 0.0],
+                "continuing/goal_reaches": [0, 1, 3, 3],
+            }
+        ).to_csv(folder / "progress.csv", index=False)
+    same = tmp_path / "b" / "reset" / "seed_1"
+    same.mkdir()
+    (tmp_path / "a" / "reset" / "seed_1").mkdir()
+    for folder in (same, tmp_path / "a" / "reset" / "seed_1"):
+        pd.DataFrame({"time/total_timesteps": [1000], "continuing/avg_reward": [0.5]}).to_csv(
+            folder / "progress.csv", index=False
+        )
+    assert script.main([str(tmp_path / "a"), str(tmp_path / "b")]) == 0
+    rows = capsys.readouterr().out.splitlines()
+    assert rows[2:] == ["| reset | 0 | 4 | 3000 |", "| reset | 1 | 1 | – |"]
+    assert script.main([str(tmp_path / "a"), str(tmp_path / "b"), "--seeds", "1"]) == 0
+    assert capsys.readouterr().out.splitlines()[2:] == ["| reset | 1 | 1 | – |"]
+    with pytest.raises(SystemExit) as stop:
+        script.main([str(tmp_path / "a"), str(tmp_path / "nothing")])
+    assert stop.value.code == 2
+    assert "share no {setting}/seed_N run folder" in capsys.readouterr().err

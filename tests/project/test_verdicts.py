@@ -258,3 +258,40 @@ def test_benchmarks_md_verdict_tables_rebuild_from_the_committed_results(
     for args, expected in blocks:
         assert verdicts.main(shlex.split(args)) == 0
         assert capsys.readouterr().out == expected, args
+
+
+def test_a_comparison_prints_its_runs_and_is_no_test(verdicts: ModuleType, capsys) -> None:
+    base = ROOT / "runs" / f"test_comparison_{os.getpid()}"
+    shutil.rmtree(base, ignore_errors=True)
+    try:
+        _run(base / "a" / "seed_1", 1, [0, 0, 10, 10])  # 20 reaches in (2000, 4000]
+        _run(base / "b" / "seed_0", 0, [0, 1, 0, 0])
+        rel = base.relative_to(ROOT)
+        entry = {
+            "claim": "theirs against ours",
+            "metric": "reach_rate",
+            "steps": 4000,
+            "reference": "none",
+            "a": {"name": "theirs", "runs": [f"{rel}/a/seed_*"]},
+            "b": {"name": "ours", "runs": [f"{rel}/b/seed_*"]},
+        }
+        plan = {
+            "learned": {"span": 2000, "reaches": 20},
+            "primary_window": 2000,
+            "variance_steps": 4000,
+            "family": [],
+            "tests": {},
+            "comparisons": {"R": entry},
+        }
+        path = base / "plan.yml"
+        path.write_text(yaml.safe_dump(plan))
+        assert verdicts.main(["--plan", str(path), "--seeds", "R"]) == 0
+        rows = capsys.readouterr().out.splitlines()
+        assert rows[2:] == [
+            "| theirs | 1 | 2000 | 20 | 10.000 | 1.000 |",
+            "| ours | 0 | – | 1 | 0.000 | 1.000 |",
+        ]
+        assert verdicts.main(["--plan", str(path)]) == 0  # the summary: tests only
+        assert len(capsys.readouterr().out.splitlines()) == 2
+    finally:
+        shutil.rmtree(base, ignore_errors=True)
