@@ -186,11 +186,12 @@ def evaluate_run(
     if video:
         config.env_kwargs["render_mode"] = "rgb_array"
     cls: type[BaseAlgorithm] = algo_class(config.algo)
-    model = cls.load(str(path), device="cpu")
     task = _make_env(config)
     video_path = None
     try:
         try:
+            # loaded with its task: a HerReplayBuffer model needs one to be built at all
+            model = cls.load(str(path), env=task, device="cpu")
             check_for_correct_spaces(task, model.observation_space, model.action_space)
         except ValueError as exc:
             raise ValueError(f"{config.env} does not fit the model of {path}: {exc}") from None

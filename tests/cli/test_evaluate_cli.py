@@ -103,3 +103,17 @@ def test_bad_input_is_one_line(
         assert err.count("\n") == 1, err
         assert err.startswith("python -m sb3_continuing.evaluate: error: ")
         assert message in err, err
+
+
+def test_a_her_run_is_evaluated_on_its_task(tmp_path: Path) -> None:
+    """A HerReplayBuffer model needs a task to be loaded at all (SB3 asserts): the command loads
+    it with the run's task (issue 34, item 2)."""
+    hyper = {**TINY, "replay_buffer_class": "HerReplayBuffer"}
+    cfg = load_run_config("ContinuingFetchReach-reset", n_timesteps=120, seed=0, hyperparams=hyper)
+    run_experiment(cfg, run_dir=tmp_path / "her", checkpoint_interval_steps=0)
+    with pytest.raises(AssertionError, match="HerReplayBuffer"):  # what the command once did
+        ContinuingSAC.load(tmp_path / "her" / "model.zip")
+    result = evaluate_run(tmp_path / "her", 60, seed=1)
+    assert result["steps"] == 60
+    assert result["env"] == "ContinuingFetchReach-reset"
+    assert result["num_timesteps"] == 120
