@@ -12,9 +12,9 @@ Flags keep rl-baselines3-zoo's names and meaning where they exist (``--env``,
 of ``--log-dir``), ``-params/--hyperparams`` (a ``policy_kwargs`` value replaces the config's),
 ``--progress``, ``--eval-freq``, ``--eval-episodes``, ``-tb/--tensorboard-log``, ``--device``,
 ``--env-kwargs``, ``--num-threads``, ``-i/--trained-agent``, ``--save-freq``, ``-optimize``,
-which hands the command line over to :mod:`sb3_continuing.experiments.tune`); ``--vec-env subproc`` and
-``--log-interval`` (episodes) are refused with a line that says what to use instead. The
-config keys ``normalize`` and ``frame_stack`` wrap the task in SB3's ``VecNormalize`` (saved
+which hands the command line over to :mod:`sb3_continuing.experiments.tune`);
+``--vec-env subproc`` and ``--log-interval`` (episodes) are refused with a line that says what to
+use instead. The config keys ``normalize`` and ``frame_stack`` wrap the task in SB3's ``VecNormalize`` (saved
 as ``vecnormalize.pkl``) and ``VecFrameStack``.
 
 Why not rl_zoo3's ``ExperimentManager``: it runs ``policy_kwargs``, ``normalize`` and
@@ -280,7 +280,8 @@ def write_run_files(config: RunConfig, run_dir: Path, model: BaseAlgorithm | Non
 
 
 def load_run_dir_config(run_dir: str | Path) -> RunConfig:
-    """The :class:`~sb3_continuing.runs.config.RunConfig` stored in a run folder's ``config.yml``."""
+    """The :class:`~sb3_continuing.runs.config.RunConfig` stored in a run folder's
+    ``config.yml``."""
     path = Path(run_dir) / "config.yml"
     return RunConfig.from_dict(load_yaml(path), str(path))
 

@@ -285,7 +285,9 @@ def worker(ckpt: Path, progress: Path, slow_at: int) -> None:
 def _spawn(ckpt: Path, progress: Path, slow_at: int) -> subprocess.Popen:
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "MUJOCO_GL": "egl"}
     tests = Path(__file__).resolve().parents[1]  # toy_envs
-    env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).parent), str(tests), env.get("PYTHONPATH", "")])
+    env["PYTHONPATH"] = os.pathsep.join(
+        [str(Path(__file__).parent), str(tests), env.get("PYTHONPATH", "")]
+    )
     return subprocess.Popen(
         [sys.executable, __file__, str(ckpt), str(progress), str(slow_at)],
         env=env,

@@ -1,7 +1,8 @@
 """Load (slow): several training processes at once on this machine, two of them killed and
 resumed; the sweep's worker processes sharing one SQLite study.
 
-``pytest tests/runs/test_load.py -m slow -s`` prints the measured times (benchmarks.md, Reliability).
+``pytest tests/runs/test_load.py -m slow -s`` prints the measured times (benchmarks.md,
+Reliability).
 """
 
 from __future__ import annotations

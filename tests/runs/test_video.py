@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
-import imageio.v2 as imageio
 import numpy as np
 import pytest
 from stable_baselines3 import SAC
-
 from video_frames import egl_or_skip as _egl_or_skip
 from video_frames import frames as _frames
 
