@@ -14,8 +14,8 @@ of ``--log-dir``), ``-params/--hyperparams`` (a ``policy_kwargs`` value replaces
 ``--env-kwargs``, ``--num-threads``, ``-i/--trained-agent``, ``--save-freq``, ``-optimize``,
 which hands the command line over to :mod:`sb3_continuing.experiments.tune`);
 ``--vec-env subproc`` and ``--log-interval`` (episodes) are refused with a line that says what to
-use instead. The config keys ``normalize`` and ``frame_stack`` wrap the task in SB3's ``VecNormalize`` (saved
-as ``vecnormalize.pkl``) and ``VecFrameStack``.
+use instead. The config keys ``normalize`` and ``frame_stack`` wrap the task in SB3's
+``VecNormalize`` (saved as ``vecnormalize.pkl``) and ``VecFrameStack``.
 
 Why not rl_zoo3's ``ExperimentManager``: it runs ``policy_kwargs``, ``normalize`` and
 ``monitor_kwargs`` strings through ``eval`` and executes ``.py`` configs

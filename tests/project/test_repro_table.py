@@ -215,3 +215,22 @@ def test_first_difference_finds_the_first_step_that_differs(tmp_path: Path, caps
         script.main([str(tmp_path / "a"), str(tmp_path / "nothing")])
     assert stop.value.code == 2
     assert "share no {setting}/seed_N run folder" in capsys.readouterr().err
+
+
+def test_benchmarks_md_first_differences_rebuild_from_the_committed_results(
+    capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Every table of benchmarks.md marked ``<!-- first_difference: ARGS -->`` is what
+    ``python benchmarks/first_difference.py ARGS`` prints (from the repository root) now."""
+    import re
+    import shlex
+
+    root = Path(__file__).resolve().parents[2]
+    text = (root / "benchmarks.md").read_text()
+    blocks = re.findall(r"<!-- first_difference: (.*?) -->\n```text\n(.*?)```", text, re.S)
+    assert blocks, "benchmarks.md has no table marked <!-- first_difference: ARGS -->"
+    script = load_benchmark("first_difference")
+    monkeypatch.chdir(root)
+    for args, expected in blocks:
+        assert script.main(shlex.split(args)) == 0
+        assert capsys.readouterr().out == expected, args
