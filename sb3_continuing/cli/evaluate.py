@@ -166,9 +166,9 @@ def evaluate_run(
     from stable_baselines3.common.base_class import BaseAlgorithm
     from stable_baselines3.common.utils import check_for_correct_spaces
 
-    from sb3_continuing.runs.config import algo_class
     from sb3_continuing.runs.driver import _make_env, load_run_dir_config
     from sb3_continuing.runs.evaluation import evaluate_continuing
+    from sb3_continuing.runs.keywords import algo_class
 
     if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps <= 0:
         raise ValueError(f"--steps must be a positive number of steps, got {n_steps!r}")

@@ -67,7 +67,9 @@ from sb3_continuing.population.population import (
     check_population_keywords,
     renumber_states,
 )
-from sb3_continuing.runs.config import RunConfig, policy_for_space, to_data
+from sb3_continuing.runs.config import RunConfig
+from sb3_continuing.runs.keywords import policy_for_space
+from sb3_continuing.runs.literal import to_data
 
 if TYPE_CHECKING:
     from sb3_continuing.experiments.sweep import GridStatus

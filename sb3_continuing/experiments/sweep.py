@@ -6,10 +6,10 @@
         -conf zoo_configs/experiments/r_bar_variance_ReacherNoReset.yml --budget short --n-jobs 2
 
 The study's :class:`optuna.samplers.GridSampler` runs over the pairs ``(setting, seed)`` of the
-experiment file (:func:`sb3_continuing.runs.config.load_experiment`); each trial trains one run with
-:func:`sb3_continuing.runs.driver.run_experiment` into ``{log_dir}/{setting}/seed_{seed}`` (the same
-folder layout as the training command: ``config.yml``, ``progress.csv``, TensorBoard files,
-``model.zip``) and its value is the run's online average reward. Plot the folders with
+experiment file (:func:`sb3_continuing.runs.experiment.load_experiment`); each trial trains one
+run with :func:`sb3_continuing.runs.driver.run_experiment` into ``{log_dir}/{setting}/seed_{seed}``
+(the same folder layout as the training command: ``config.yml``, ``progress.csv``, TensorBoard
+files, ``model.zip``) and its value is the run's online average reward. Plot the folders with
 ``python -m sb3_continuing.plot {log_dir}/*/seed_* --out figures``.
 
 Storage
@@ -116,7 +116,8 @@ from sb3_continuing.experiments.trials import (
     train_in_folder,
 )
 from sb3_continuing.runs.command_line import ArgumentParser, run_main, script_command, wants_verbose
-from sb3_continuing.runs.config import BUDGETS, Experiment, RunConfig, load_experiment
+from sb3_continuing.runs.config import RunConfig
+from sb3_continuing.runs.experiment import BUDGETS, Experiment, load_experiment
 
 PROG = "python -m sb3_continuing.sweep"
 #: Tries to open a storage whose tables another command is creating at the same moment.

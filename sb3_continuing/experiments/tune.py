@@ -17,7 +17,7 @@ median``, the default) can stop poor trials early; a pruned trial keeps its run 
 the step it reached.
 
 Search spaces (:data:`TUNE_PARAMS`, the one converter table; each parameter reaches the model
-through the experiment switch of the same name in :data:`sb3_continuing.runs.config.SWITCHES`):
+through the experiment switch of the same name in :data:`sb3_continuing.runs.experiment.SWITCHES`):
 
 ================== ======================================= ==============================
 ``--param``        grid (``--sampler grid``, the paper's)  TPE range (log-uniform)
@@ -81,13 +81,9 @@ from sb3_continuing.experiments.trials import (
     train_in_folder,
 )
 from sb3_continuing.runs.command_line import ArgumentParser, run_main, wants_verbose
-from sb3_continuing.runs.config import (
-    ALGOS,
-    SWITCHES,
-    load_run_config,
-    parse_hyperparams_overrides,
-    switch_kwargs,
-)
+from sb3_continuing.runs.config import load_run_config, parse_hyperparams_overrides
+from sb3_continuing.runs.experiment import SWITCHES, switch_kwargs
+from sb3_continuing.runs.keywords import ALGOS
 
 PROG = "python -m sb3_continuing.tune"
 
@@ -99,7 +95,7 @@ class TuneParam:
     :param grid: values of the grid sampler.
     :param low: lower end of the TPE range.
     :param high: upper end of the TPE range.
-    :param switch: the experiment switch (:data:`~sb3_continuing.runs.config.SWITCHES`) it sets.
+    :param switch: the experiment switch (:data:`~sb3_continuing.runs.experiment.SWITCHES`) it sets.
     """
 
     grid: tuple[float, ...]

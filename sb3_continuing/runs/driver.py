@@ -56,16 +56,13 @@ from sb3_continuing.common.step_metrics import DEFAULT_OBJECTIVE, StepMetrics, o
 from sb3_continuing.runs.checkpoint import checkpoint_step
 from sb3_continuing.runs.command_line import ArgumentParser
 from sb3_continuing.runs.config import (
-    ALGOS,
-    ConfigError,
     RunConfig,
-    algo_class,
-    import_by_name,
     load_run_config,
     load_yaml,
     parse_hyperparams_overrides,
-    policy_for_space,
 )
+from sb3_continuing.runs.keywords import ALGOS, algo_class, import_by_name, policy_for_space
+from sb3_continuing.runs.literal import ConfigError
 
 PROG = "python -m sb3_continuing.train"
 TUNE_PROG = "python -m sb3_continuing.tune"
@@ -176,7 +173,7 @@ def build_model(
     """The model of a config, on a fresh copy of its task (no logger attached yet).
 
     The policy comes from the task's observation space where the config's does not fit it
-    (:func:`~sb3_continuing.runs.config.policy_for_space`: ``MultiInputPolicy`` for a ``Dict``
+    (:func:`~sb3_continuing.runs.keywords.policy_for_space`: ``MultiInputPolicy`` for a ``Dict``
     space); ``config.policy`` is updated, so ``config.yml`` records the policy that ran.
 
     :param config: a resolved config; its ``seed`` must be set.

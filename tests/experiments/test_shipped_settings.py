@@ -1,7 +1,7 @@
 """Every setting of every shipped experiment file trains at ``--budget smoke`` (slow).
 
 This is what ``python -m sb3_continuing.sweep -conf FILE --budget smoke`` runs for each
-setting (one seed): :meth:`~sb3_continuing.runs.config.Experiment.run_config` then
+setting (one seed): :meth:`~sb3_continuing.runs.experiment.Experiment.run_config` then
 :func:`~sb3_continuing.runs.driver.run_experiment`. A setting whose task has a ``Dict`` observation
 space (Fetch, PointMaze) gets ``MultiInputPolicy`` from the space although the files name none.
 Each runs under the file's own preset and under ``--preset authors_code`` (the authors' code,
@@ -15,8 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from sb3_continuing.runs.config import load_experiment, shipped_experiments
 from sb3_continuing.runs.driver import run_experiment
+from sb3_continuing.runs.experiment import load_experiment, shipped_experiments
 
 SETTINGS = [
     (path, setting.name)

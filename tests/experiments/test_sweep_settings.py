@@ -13,7 +13,7 @@ from sb3_continuing.experiments.sweep import (
     select_settings,
     spec_from_args,
 )
-from sb3_continuing.runs.config import load_experiment
+from sb3_continuing.runs.experiment import load_experiment
 
 ROOT = Path(__file__).resolve().parents[2]
 NORMS = ROOT / "zoo_configs/experiments/norms_critic.yml"

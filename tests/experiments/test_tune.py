@@ -27,7 +27,7 @@ def test_paper_grids() -> None:
     assert TUNE_PARAMS["policy_penalty"].grid == pytest.approx([1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1])
     assert TUNE_PARAMS["c_int"].grid == (0.3, 1.0, 3.0)
     assert sampled_kwargs({"r_bar_step_size": 3e-4}) == {"r_bar_step_size": 3e-4}
-    # the interventions' keywords come through the one switch table of sb3_continuing.runs.config
+    # the interventions' keywords come through the one switch table (sb3_continuing.runs.experiment)
     assert sampled_kwargs({"policy_penalty": 0.01}) == {"policy_action_penalty": 0.01}
     assert sampled_kwargs({"reward_penalty": 0.1}) == {"reward_action_penalty": 0.1}
     assert sampled_kwargs({"c_int": 3.0}) == {"rnd_coef": 3.0}

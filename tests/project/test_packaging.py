@@ -46,9 +46,10 @@ def test_wheel_holds_the_configs_and_finds_them(tmp_path: Path) -> None:
     zipfile.ZipFile(wheel).extractall(tmp_path / "site")
     code = (
         "import sys; sys.path.insert(0, sys.argv[1]); import sb3_continuing.runs.config as c; "
+        "import sb3_continuing.runs.experiment as e; "
         "assert c.__file__.startswith(sys.argv[1]), c.__file__; "
         "print(c.load_run_config('ContinuingReacher-noreset').preset, "
-        "len(c.shipped_experiments())); "
+        "len(e.shipped_experiments())); "
         "print(c.load_run_config('x-reset', 'zoo_configs/sac.yml', 'sac').source)"
     )
     out = subprocess.run(

@@ -9,13 +9,10 @@ from pathlib import Path
 import pytest
 
 from sb3_continuing import ContinuingSAC
-from sb3_continuing.runs.config import (
-    ConfigError,
-    load_experiment,
-    load_run_config,
-    shipped_experiments,
-)
+from sb3_continuing.runs.config import load_run_config
 from sb3_continuing.runs.driver import build_model
+from sb3_continuing.runs.experiment import load_experiment, shipped_experiments
+from sb3_continuing.runs.literal import ConfigError
 
 PRESETS = ("paper", "authors_code")
 

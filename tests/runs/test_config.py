@@ -12,21 +12,20 @@ from torch import nn
 import wrappers
 from sb3_continuing import ContinuingSAC
 from sb3_continuing.runs.config import (
+    ZOO_CONFIGS,
+    RunConfig,
+    load_run_config,
+    parse_hyperparams_overrides,
+)
+from sb3_continuing.runs.experiment import (
     BUDGETS,
     OPTIONAL_BUDGETS,
     SWITCHES,
-    ZOO_CONFIGS,
-    ConfigError,
-    RunConfig,
     load_experiment,
-    load_run_config,
-    model_keywords,
-    parse_hyperparams_overrides,
-    parse_literal,
-    parse_policy_kwargs,
-    policy_for_space,
     shipped_experiments,
 )
+from sb3_continuing.runs.keywords import model_keywords, policy_for_space
+from sb3_continuing.runs.literal import ConfigError, parse_literal, parse_policy_kwargs
 
 # Model keywords that experiment switches map to but that ContinuingSAC does not take yet (the
 # interventions are being written). A switch that resolves to any *other* unknown keyword fails

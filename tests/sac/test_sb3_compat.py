@@ -20,8 +20,10 @@ from toy_envs import ScriptedResetsEnv
 from sb3_continuing import ContinuingSAC, make_env
 from sb3_continuing.cli.train import main
 from sb3_continuing.common.buffers import CompactReplayBuffer
-from sb3_continuing.runs.config import ConfigError, load_run_config, replay_buffer_class
+from sb3_continuing.runs.config import load_run_config
 from sb3_continuing.runs.driver import load_run_dir_config
+from sb3_continuing.runs.keywords import replay_buffer_class
+from sb3_continuing.runs.literal import ConfigError
 
 SMALL = dict(policy_kwargs=dict(net_arch=[32]), seed=0)
 
