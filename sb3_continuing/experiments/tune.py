@@ -17,7 +17,8 @@ median``, the default) can stop poor trials early; a pruned trial keeps its run 
 the step it reached.
 
 Search spaces (:data:`TUNE_PARAMS`, the one converter table; each parameter reaches the model
-through the experiment switch of the same name in :data:`sb3_continuing.runs.experiment.SWITCHES`):
+through its experiment switch of :data:`sb3_continuing.runs.experiment.SWITCHES`, named by the
+model keyword: ``c_int`` sets ``rnd_coef``; the ``--param`` names stay, as Optuna records them):
 
 ================== ======================================= ==============================
 ``--param``        grid (``--sampler grid``, the paper's)  TPE range (log-uniform)
@@ -107,12 +108,12 @@ class TuneParam:
 #: Sampled parameter -> switch -> model keyword: the one converter table of the tuner.
 TUNE_PARAMS: dict[str, TuneParam] = {
     "reward_penalty": TuneParam(
-        tuple(float(v) for v in np.logspace(-5, 0, 6)), 1e-5, 1.0, "reward_penalty"
+        tuple(float(v) for v in np.logspace(-5, 0, 6)), 1e-5, 1.0, "reward_action_penalty"
     ),
     "policy_penalty": TuneParam(
-        tuple(float(v) for v in np.logspace(-6, -1, 6)), 1e-6, 0.1, "policy_penalty"
+        tuple(float(v) for v in np.logspace(-6, -1, 6)), 1e-6, 0.1, "policy_action_penalty"
     ),
-    "c_int": TuneParam((0.3, 1.0, 3.0), 0.3, 3.0, "c_int"),
+    "c_int": TuneParam((0.3, 1.0, 3.0), 0.3, 3.0, "rnd_coef"),
     "r_bar_step_size": TuneParam((1e-4, 3e-4, 1e-3), 1e-5, 1e-2, "r_bar_step_size"),
 }
 assert all(p.switch in SWITCHES for p in TUNE_PARAMS.values())  # module invariant

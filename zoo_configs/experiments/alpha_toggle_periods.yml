@@ -24,9 +24,9 @@ settings:
     label: "Reacher, α̃-toggle"
     env: ContinuingReacher-noreset
     switches: {alpha_toggle: true, q_scaled_objective: true, alpha_tilde: 0.02}
-    grid: {toggle_period: [50, 100, 200]}
+    grid: {alpha_toggle_period: [50, 100, 200]}
   - name: ant_toggle
     label: "corridor Ant, α̃-toggle"
     env: CorridorAnt-noreset
     switches: {alpha_toggle: true, q_scaled_objective: true, alpha_tilde: 0.02}
-    grid: {toggle_period: [50, 100, 200]}
+    grid: {alpha_toggle_period: [50, 100, 200]}

@@ -32,7 +32,7 @@ settings:
   - name: ContinuingReacher_rnd
     label: "ContinuingReacher, RND"
     env: ContinuingReacher-noreset
-    grid: {c_int: [0.3, 1.0, 3.0]}
+    grid: {rnd_coef: [0.3, 1.0, 3.0]}
   - {name: CorridorAnt_reset, label: "CorridorAnt, resets", env: CorridorAnt-reset}
   - {name: CorridorAnt_noreset, label: "CorridorAnt, no resets", env: CorridorAnt-noreset}
   - name: CorridorAnt_toggle_ln
@@ -42,7 +42,7 @@ settings:
   - name: CorridorAnt_rnd
     label: "CorridorAnt, RND"
     env: CorridorAnt-noreset
-    grid: {c_int: [0.3, 1.0, 3.0]}
+    grid: {rnd_coef: [0.3, 1.0, 3.0]}
   - {name: ContinuingHopper_reset, label: "ContinuingHopper, resets", env: ContinuingHopper-reset}
   - {name: ContinuingHopper_noreset, label: "ContinuingHopper, no resets", env: ContinuingHopper-noreset}
   - name: ContinuingHopper_toggle_ln
@@ -52,7 +52,7 @@ settings:
   - name: ContinuingHopper_rnd
     label: "ContinuingHopper, RND"
     env: ContinuingHopper-noreset
-    grid: {c_int: [0.3, 1.0, 3.0]}
+    grid: {rnd_coef: [0.3, 1.0, 3.0]}
   - {name: ContinuingWalker2d_reset, label: "ContinuingWalker2d, resets", env: ContinuingWalker2d-reset}
   - {name: ContinuingWalker2d_noreset, label: "ContinuingWalker2d, no resets", env: ContinuingWalker2d-noreset}
   - name: ContinuingWalker2d_toggle_ln
@@ -62,4 +62,4 @@ settings:
   - name: ContinuingWalker2d_rnd
     label: "ContinuingWalker2d, RND"
     env: ContinuingWalker2d-noreset
-    grid: {c_int: [0.3, 1.0, 3.0]}
+    grid: {rnd_coef: [0.3, 1.0, 3.0]}

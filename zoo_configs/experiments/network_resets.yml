@@ -26,10 +26,10 @@ settings:
   - name: reacher_network_reset
     label: "Reacher, network reset"
     env: ContinuingReacher-noreset
-    grid: {network_reset_period: [5000, 10000, 20000], network_reset_variant: [keep_alpha, alpha, target_entropy]}
+    grid: {network_reset_interval: [5000, 10000, 20000], network_reset_variant: [keep_alpha, alpha, target_entropy]}
   - {name: ant_reset, label: "corridor Ant, resets", env: CorridorAnt-reset}
   - {name: ant_noreset, label: "corridor Ant, no resets", env: CorridorAnt-noreset}
   - name: ant_network_reset
     label: "corridor Ant, network reset"
     env: CorridorAnt-noreset
-    grid: {network_reset_period: [5000, 10000, 20000], network_reset_variant: [keep_alpha, alpha, target_entropy]}
+    grid: {network_reset_interval: [5000, 10000, 20000], network_reset_variant: [keep_alpha, alpha, target_entropy]}

@@ -22,11 +22,13 @@ budget:
   # (learning_starts beyond the run): the same reward stream in distribution, ~20x faster.
   short: {n_timesteps: 12000, seeds: 3, hyperparams: {learning_starts: 1000000000}}
   paper: {}
+# Settings and config.yml record a switch under its tag (sb3_continuing.runs.experiment.Switch):
+# mu_tilde as fixed_mu, sigma_tilde as fixed_sigma, the names the plot reads.
 plot: {kind: sensitivity, x: fixed_mu, group_by: fixed_sigma, metric: continuing/avg_reward}
 settings:
   - name: fixed
     label: "fixed μ̃, σ̃"
     env: ContinuingReacher-noreset
     grid:
-      fixed_mu: [-1.0, -0.5, 0.0, 0.5, 1.0]
-      fixed_sigma: [0.1, 0.3, 1.0, 3.0]
+      mu_tilde: [-1.0, -0.5, 0.0, 0.5, 1.0]
+      sigma_tilde: [0.1, 0.3, 1.0, 3.0]

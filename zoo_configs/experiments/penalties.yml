@@ -29,18 +29,18 @@ settings:
   - name: reacher_reward_penalty
     label: "Reacher, ‖a‖² penalty (R)"
     env: ContinuingReacher-noreset
-    grid: {reward_penalty: [1.0e-5, 1.0e-4, 1.0e-3, 1.0e-2, 1.0e-1, 1.0]}
+    grid: {reward_action_penalty: [1.0e-5, 1.0e-4, 1.0e-3, 1.0e-2, 1.0e-1, 1.0]}
   - name: reacher_policy_penalty
     label: "Reacher, ‖a‖ penalty (π)"
     env: ContinuingReacher-noreset
-    grid: {policy_penalty: [1.0e-6, 1.0e-5, 1.0e-4, 1.0e-3, 1.0e-2, 1.0e-1]}
+    grid: {policy_action_penalty: [1.0e-6, 1.0e-5, 1.0e-4, 1.0e-3, 1.0e-2, 1.0e-1]}
   - {name: ant_reset, label: "corridor Ant, resets", env: CorridorAnt-reset}
   - {name: ant_noreset, label: "corridor Ant, no resets", env: CorridorAnt-noreset}
   - name: ant_reward_penalty
     label: "corridor Ant, ‖a‖² penalty (R)"
     env: CorridorAnt-noreset
-    grid: {reward_penalty: [1.0e-5, 1.0e-4, 1.0e-3, 1.0e-2, 1.0e-1, 1.0]}
+    grid: {reward_action_penalty: [1.0e-5, 1.0e-4, 1.0e-3, 1.0e-2, 1.0e-1, 1.0]}
   - name: ant_policy_penalty
     label: "corridor Ant, ‖a‖ penalty (π)"
     env: CorridorAnt-noreset
-    grid: {policy_penalty: [1.0e-6, 1.0e-5, 1.0e-4, 1.0e-3, 1.0e-2, 1.0e-1]}
+    grid: {policy_action_penalty: [1.0e-6, 1.0e-5, 1.0e-4, 1.0e-3, 1.0e-2, 1.0e-1]}
