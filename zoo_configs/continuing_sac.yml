@@ -27,7 +27,8 @@ presets:
     train_freq: 1
     gradient_steps: 1
     log_interval_steps: 1000
-  # The α̃-toggle section of the paper uses temperature step size 1e-3 (λ_α = 0.001).
+  # The α̃-toggle section of the paper uses temperature step size 1e-3 (λ_α = 0.001): the value of
+  # PAPER_SETTINGS["alpha_toggle"] (sb3_continuing/interventions/hooks.py), which a test checks.
   paper_alpha_toggle:
     <<: *paper
     ent_coef_learning_rate: 1.0e-3

@@ -57,7 +57,10 @@ if TYPE_CHECKING:
     from stable_baselines3.common.noise import ActionNoise
 
 #: Settings of the paper's experiments (keyword arguments of ``ContinuingSAC``); ``policy_kwargs``
-#: entries are merged into the user's ``policy_kwargs``.
+#: entries are merged into the user's ``policy_kwargs``. The one table of the paper's intervention
+#: values: the experiment switches are named by these keywords, and the YAML presets
+#: (``paper_alpha_toggle``) and shipped experiment files are checked against it
+#: (``tests/runs/test_paper_settings_agree.py``).
 PAPER_SETTINGS: dict[str, dict[str, Any]] = {
     "layer_norm": dict(policy_kwargs=dict(net_norm="layer")),
     "pnorm": dict(policy_kwargs=dict(net_norm="pnorm")),
