@@ -17,7 +17,8 @@ median``, the default) can stop poor trials early; a pruned trial keeps its run 
 the step it reached.
 
 Search spaces (:data:`TUNE_PARAMS`, the one converter table; each parameter reaches the model
-through the experiment switch of the same name in :data:`sb3_continuing.runs.config.SWITCHES`):
+through its experiment switch of :data:`sb3_continuing.runs.experiment.SWITCHES`, named by the
+model keyword: ``c_int`` sets ``rnd_coef``; the ``--param`` names stay, as Optuna records them):
 
 ================== ======================================= ==============================
 ``--param``        grid (``--sampler grid``, the paper's)  TPE range (log-uniform)
@@ -81,13 +82,9 @@ from sb3_continuing.experiments.trials import (
     train_in_folder,
 )
 from sb3_continuing.runs.command_line import ArgumentParser, run_main, wants_verbose
-from sb3_continuing.runs.config import (
-    ALGOS,
-    SWITCHES,
-    load_run_config,
-    parse_hyperparams_overrides,
-    switch_kwargs,
-)
+from sb3_continuing.runs.config import load_run_config, parse_hyperparams_overrides
+from sb3_continuing.runs.experiment import SWITCHES, switch_kwargs
+from sb3_continuing.runs.keywords import ALGOS
 
 PROG = "python -m sb3_continuing.tune"
 
@@ -99,7 +96,7 @@ class TuneParam:
     :param grid: values of the grid sampler.
     :param low: lower end of the TPE range.
     :param high: upper end of the TPE range.
-    :param switch: the experiment switch (:data:`~sb3_continuing.runs.config.SWITCHES`) it sets.
+    :param switch: the experiment switch (:data:`~sb3_continuing.runs.experiment.SWITCHES`) it sets.
     """
 
     grid: tuple[float, ...]
@@ -111,12 +108,12 @@ class TuneParam:
 #: Sampled parameter -> switch -> model keyword: the one converter table of the tuner.
 TUNE_PARAMS: dict[str, TuneParam] = {
     "reward_penalty": TuneParam(
-        tuple(float(v) for v in np.logspace(-5, 0, 6)), 1e-5, 1.0, "reward_penalty"
+        tuple(float(v) for v in np.logspace(-5, 0, 6)), 1e-5, 1.0, "reward_action_penalty"
     ),
     "policy_penalty": TuneParam(
-        tuple(float(v) for v in np.logspace(-6, -1, 6)), 1e-6, 0.1, "policy_penalty"
+        tuple(float(v) for v in np.logspace(-6, -1, 6)), 1e-6, 0.1, "policy_action_penalty"
     ),
-    "c_int": TuneParam((0.3, 1.0, 3.0), 0.3, 3.0, "c_int"),
+    "c_int": TuneParam((0.3, 1.0, 3.0), 0.3, 3.0, "rnd_coef"),
     "r_bar_step_size": TuneParam((1e-4, 3e-4, 1e-3), 1e-5, 1e-2, "r_bar_step_size"),
 }
 assert all(p.switch in SWITCHES for p in TUNE_PARAMS.values())  # module invariant
