@@ -108,7 +108,7 @@ def model_path(run_dir: Path, load_last_checkpoint: bool = False) -> Path:
     :param load_last_checkpoint: prefer the newest checkpoint to ``model.zip``.
     :raises FileNotFoundError: if the folder has neither.
     """
-    from sb3_continuing.runs.checkpoint import MODEL_FILE, latest_checkpoint
+    from sb3_continuing.runs.checkpoint_format import MODEL_FILE, latest_checkpoint
 
     final = run_dir / "model.zip"
     if final.is_file() and not load_last_checkpoint:

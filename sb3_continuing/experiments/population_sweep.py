@@ -158,7 +158,7 @@ def _population_of(folder: Path) -> dict[str, Any] | None:
     """The population record of a run folder's newest intact checkpoint (``id``, ``members``
     and :meth:`~sb3_continuing.population.population.ContinuingSACPopulation.checkpoint_state`), or
     None for a single run's checkpoint."""
-    from sb3_continuing.runs.checkpoint import latest_checkpoint, verify_checkpoint
+    from sb3_continuing.runs.checkpoint_format import latest_checkpoint, verify_checkpoint
 
     try:
         manifest = verify_checkpoint(latest_checkpoint(folder))
@@ -172,7 +172,11 @@ def _common_checkpoints(points: list[Point]) -> list[Path] | None:
     """Each point's intact checkpoint at the newest step where every point has one written by
     the same population (a damaged newest one of any agent: all go back to the one before);
     None if there is no such step."""
-    from sb3_continuing.runs.checkpoint import checkpoint_step, list_checkpoints, verify_checkpoint
+    from sb3_continuing.runs.checkpoint_format import (
+        checkpoint_step,
+        list_checkpoints,
+        verify_checkpoint,
+    )
 
     found: list[dict[int, tuple[Path, str]]] = []
     for point in points:
@@ -342,7 +346,7 @@ class _Leases:
             return
         if not force and time.monotonic() - self._last_ok < self.interval:
             return
-        from sb3_continuing.runs.checkpoint import _lock_directory, _unlock_directory
+        from sb3_continuing.runs.checkpoint_format import _lock_directory, _unlock_directory
 
         try:
             states = self._states()
@@ -464,7 +468,8 @@ def train_population(
     """
     from stable_baselines3.common.logger import configure
 
-    from sb3_continuing.runs.checkpoint import _lock_directory, _unlock_directory, write_checkpoint
+    from sb3_continuing.runs.checkpoint import write_checkpoint
+    from sb3_continuing.runs.checkpoint_format import _lock_directory, _unlock_directory
     from sb3_continuing.runs.driver import LOG_FORMATS_QUIET, _make_env, write_run_files
     from sb3_continuing.runs.resume import PENDING, load_checkpoint, open_logger
 

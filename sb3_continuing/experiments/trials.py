@@ -264,7 +264,7 @@ class TrialLease(BaseCallback):
         self._last_ok = time.monotonic()
 
     def _pause(self, exc: BaseException) -> TrialState:
-        from sb3_continuing.runs.checkpoint import _lock_directory, _unlock_directory
+        from sb3_continuing.runs.checkpoint_format import _lock_directory, _unlock_directory
 
         start = time.monotonic()
         for fmt in getattr(self.model.logger, "output_formats", []):
@@ -450,7 +450,7 @@ def resume_folder(folder: Path, config: Any, wanted: bool, lock_timeout: float) 
     """
     if not wanted:
         return None
-    from sb3_continuing.runs.checkpoint import CorruptCheckpointError, latest_checkpoint
+    from sb3_continuing.runs.checkpoint_format import CorruptCheckpointError, latest_checkpoint
     from sb3_continuing.runs.driver import load_run_dir_config
 
     try:

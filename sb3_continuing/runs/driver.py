@@ -53,7 +53,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import configure
 
 from sb3_continuing.common.step_metrics import DEFAULT_OBJECTIVE, StepMetrics, online_objective
-from sb3_continuing.runs.checkpoint import checkpoint_step
+from sb3_continuing.runs.checkpoint_format import checkpoint_step
 from sb3_continuing.runs.command_line import ArgumentParser
 from sb3_continuing.runs.config import (
     ALGOS,

@@ -38,19 +38,17 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from sb3_continuing.common.logs import open_logger, trim_progress_csv
 from sb3_continuing.common.monitor import ContinuingMonitor
-from sb3_continuing.runs.checkpoint import (
+from sb3_continuing.runs.checkpoint import PENDING, CheckpointCallback
+from sb3_continuing.runs.checkpoint_format import (
     BUFFER_FILE,
     MODEL_FILE,
-    PENDING,
     STATE_FILE,
-    CheckpointCallback,
     _load,
     checkpoint_step,
     latest_checkpoint,
-    restore_buffer,
-    restore_state,
     verify_checkpoint,
 )
+from sb3_continuing.runs.checkpoint_state import restore_buffer, restore_state
 
 __all__ = [
     "load_checkpoint",

@@ -198,7 +198,8 @@ def worker(mode: str, out_dir: Path, ckpt_root: Path) -> None:
         elif mode == "naive" and name == "noreset":
             # What a user gets from SB3's save/load alone: the env is reset on load. The
             # checkpoint at N by name: "second" may be writing the one at 2N meanwhile.
-            from sb3_continuing.runs.checkpoint import _load, restore_buffer
+            from sb3_continuing.runs.checkpoint_format import _load
+            from sb3_continuing.runs.checkpoint_state import restore_buffer
 
             folder = ckpt / f"step_{N:012d}"
             model = ContinuingSAC.load(folder / "model.zip", env=make_env(task), device="cpu")
