@@ -4,7 +4,7 @@ A worker takes up to K of the grid's ``(setting, seed)`` points that can share o
 :class:`~sb3_continuing.ContinuingSACPopulation` and trains them as one: the same task (and
 ``env_kwargs``, ``env_wrapper``), the same budget, the same network shape and every other
 shared keyword equal, different seeds; the settings may differ in the per-agent keywords
-(:data:`sb3_continuing.population.population.PER_AGENT_KEYWORDS`: λ, α̃, α_R̄, the learning rates, the
+(:data:`sb3_continuing.population.keywords.PER_AGENT_KEYWORDS`: λ, α̃, α_R̄, the learning rates, the
 target entropy, RND's c_int when every agent has RND). Settings that differ in anything else go
 to separate populations, and a point that a population cannot train (a config callback such as
 network resets, a learning-rate schedule, ``algo: sac``, an activation other than ReLU...) runs
@@ -60,13 +60,13 @@ from sb3_continuing.experiments.trials import (
     resume_folder,
     storage_errors,
 )
-from sb3_continuing.population.population import (
+from sb3_continuing.population.agent_state import renumber_states
+from sb3_continuing.population.keywords import (
     PER_AGENT_KEYWORDS,
-    ContinuingSACPopulation,
     _defaults,
     check_population_keywords,
-    renumber_states,
 )
+from sb3_continuing.population.population import ContinuingSACPopulation
 from sb3_continuing.runs.config import RunConfig, policy_for_space, to_data
 
 if TYPE_CHECKING:

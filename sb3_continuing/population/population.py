@@ -30,8 +30,6 @@ networks, optimizer state and replay buffer into its ``ContinuingSAC`` (save, lo
 
 from __future__ import annotations
 
-import base64
-import inspect
 from collections import defaultdict
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -47,196 +45,29 @@ from stable_baselines3.common.utils import safe_mean
 from sb3_continuing.common.nan_guard import check_finite
 from sb3_continuing.common.step_order import TRAIN_KEYS, actor_updates_at
 from sb3_continuing.interventions.q_scaling import next_eta_q
-from sb3_continuing.population.stacked_update import (
-    StackedAdam,
-    StackedNet,
-    StackedSAC,
-    UpdateSettings,
-    modules_of,
-    noise_draws,
+from sb3_continuing.population.agent_state import (
+    _copy_adam_state,
+    _decode_state,
+    _encode_state,
+    _load_adam_state,
+    renumber_states,
 )
+from sb3_continuing.population.buffer import PopulationReplayBuffer, _AgentSlot
+from sb3_continuing.population.keywords import (
+    PER_AGENT_KEYWORDS,
+    SHARED_KEYWORDS,
+    check_population_keywords,
+)
+from sb3_continuing.population.stacked_update import StackedAdam, noise_draws
+from sb3_continuing.population.stacking import build_stacked, network_modules
 from sb3_continuing.sac.continuing_sac import ContinuingSAC
-from sb3_continuing.sac.fast_update import _flatten_features
 from wrappers import make_env
 
 SelfPopulation = TypeVar("SelfPopulation", bound="ContinuingSACPopulation")
 
-#: Keywords of ``ContinuingSAC`` that may take one value per agent (``per_agent``).
-PER_AGENT_KEYWORDS: tuple[str, ...] = (
-    "reward_action_penalty",
-    "reward_state_penalty",
-    "policy_action_penalty",
-    "alpha_tilde",
-    "r_bar_step_size",
-    "learning_rate",
-    "critic_learning_rate",
-    "ent_coef_learning_rate",
-    "target_entropy",
-    "rnd_coef",
-)
-
-#: Shared keywords that may differ from ``ContinuingSAC``'s defaults; every other keyword
-#: must keep its default (the population refuses it with a one-line error).
-SHARED_KEYWORDS: tuple[str, ...] = (
-    *PER_AGENT_KEYWORDS,
-    "buffer_size",
-    "learning_starts",
-    "batch_size",
-    "policy_delay",
-    "tau",
-    "gamma",
-    "ent_coef",
-    "stats_window_size",
-    "tensorboard_log",
-    "policy_kwargs",
-    "verbose",
-    "device",
-    "log_interval_steps",
-    "alpha_toggle",
-    "alpha_toggle_period",
-    "adaptive_target_entropy",
-    "q_scaled_objective",
-    "policy_objective",
-    "temperature_loss",
-    "rnd_kwargs",
-    "network_reset_interval",
-    "network_reset_variant",
-    "network_reset_scope",
-)
-
 #: The per-agent values of an update that move between steps, copied to the device with each
 #: step's transitions (columns of the step's rows, in this order).
 _UPDATE_VALUES = ("r_bar", "target_entropy", "alpha_toggle_on", "temperature_paused")
-_LEARNING_RATES = ("learning_rate", "critic_learning_rate", "ent_coef_learning_rate")
-
-
-def _defaults() -> dict[str, Any]:
-    signature = inspect.signature(ContinuingSAC.__init__)
-    return {
-        name: p.default
-        for name, p in signature.parameters.items()
-        if p.default is not inspect.Parameter.empty
-    }
-
-
-def check_population_keywords(
-    keywords: dict[str, Any], per_agent: dict[str, Sequence[Any]]
-) -> None:
-    """Refuse, with one line naming the culprit, what a population does not support."""
-    defaults = _defaults()
-    if "seed" in keywords:
-        raise ValueError("ContinuingSACPopulation takes one seed per agent in `seeds`, not seed=")
-    for name, value in keywords.items():
-        if name not in defaults or name in SHARED_KEYWORDS:
-            continue  # an unknown keyword is ContinuingSAC's to refuse
-        if value != defaults[name]:
-            raise ValueError(
-                f"ContinuingSACPopulation does not support {name}={value!r} (it trains with "
-                f"{name}={defaults[name]!r}); supported settings: {', '.join(SHARED_KEYWORDS)}"
-            )
-    for name in per_agent:
-        if name not in PER_AGENT_KEYWORDS:
-            raise ValueError(
-                f"per_agent[{name!r}]: not a per-agent setting; per-agent settings: "
-                f"{', '.join(PER_AGENT_KEYWORDS)} (and the seeds); others are shared keywords"
-            )
-        if name in keywords:
-            raise ValueError(f"{name} is given both as a keyword and in per_agent")
-    for name in _LEARNING_RATES:
-        values = per_agent.get(name, [keywords.get(name)])
-        if any(callable(v) for v in values):
-            raise ValueError(
-                f"ContinuingSACPopulation needs a constant {name} (a float), not a schedule"
-            )
-    policy_kwargs = keywords.get("policy_kwargs") or {}
-    for name in ("optimizer_class", "optimizer_kwargs", "use_expln", "log_std_init"):
-        if name in policy_kwargs:
-            raise ValueError(f"ContinuingSACPopulation does not support policy_kwargs[{name!r}]")
-
-
-class _AgentSlot:
-    """What ``ContinuingSAC._store_transition`` calls ``replay_buffer``: the agent's row of the
-    population's staging arrays for the current step."""
-
-    def __init__(self, population: ContinuingSACPopulation, index: int) -> None:
-        self.population = population
-        self.index = index
-
-    def add(
-        self,
-        obs: np.ndarray,
-        next_obs: np.ndarray,
-        action: np.ndarray,
-        reward: np.ndarray,
-        done: np.ndarray,
-        infos: list[dict[str, Any]],
-    ) -> None:
-        p, k = self.population, self.index
-        p._step_obs[k] = obs[0]
-        p._step_next_obs[k] = next_obs[0]
-        p._step_actions[k] = action[0]
-        p._step_rewards[k] = reward[0]
-
-
-class PopulationReplayBuffer:
-    """The K agents' transitions as stacked tensors ``[K, capacity, dim]`` (float32).
-
-    :param n_agents: K.
-    :param capacity: transitions kept per agent (the oldest are overwritten).
-    :param obs_dim: the flat observation size.
-    :param action_dim: ``|A|``.
-    :param device: where the tensors live.
-    """
-
-    def __init__(
-        self, n_agents: int, capacity: int, obs_dim: int, action_dim: int, device: th.device
-    ) -> None:
-        self.n_agents, self.capacity = n_agents, capacity
-        shape = (n_agents * capacity,)
-        self.observations = th.empty((*shape, obs_dim), device=device)
-        self.next_observations = th.empty((*shape, obs_dim), device=device)
-        self.actions = th.empty((*shape, action_dim), device=device)
-        self.rewards = th.empty((*shape, 1), device=device)
-        self.offsets = th.arange(n_agents, device=device).view(-1, 1) * capacity
-        self.pos = 0
-        self.full = False
-
-    def size(self) -> int:
-        return self.capacity if self.full else self.pos
-
-    def add(
-        self, obs: th.Tensor, next_obs: th.Tensor, actions: th.Tensor, rewards: th.Tensor
-    ) -> None:
-        """One transition of every agent (first dimension K)."""
-        rows = self.offsets.view(-1) + self.pos
-        self.observations[rows] = obs
-        self.next_observations[rows] = next_obs
-        self.actions[rows] = actions
-        self.rewards[rows] = rewards.view(-1, 1)
-        self.pos += 1
-        if self.pos == self.capacity:
-            self.full, self.pos = True, 0
-
-    def gather(self, indices: th.Tensor) -> tuple[th.Tensor, ...]:
-        """Each agent's rows ``indices[k]`` (``[K, batch]``): ``obs, actions, rewards,
-        next_obs`` of shape ``[K, batch, dim]``."""
-        rows = (indices + self.offsets).view(-1)
-        k, b = indices.shape
-        return tuple(
-            t.index_select(0, rows).view(k, b, -1)
-            for t in (self.observations, self.actions, self.rewards, self.next_observations)
-        )
-
-    def chronological(self, k: int) -> tuple[th.Tensor, ...]:
-        """Agent ``k``'s stored transitions, oldest first."""
-        order = th.arange(self.size(), device=self.offsets.device)
-        if self.full:
-            order = (order + self.pos) % self.capacity
-        rows = order + k * self.capacity
-        return tuple(
-            t.index_select(0, rows)
-            for t in (self.observations, self.actions, self.rewards, self.next_observations)
-        )
 
 
 class ContinuingSACPopulation:
@@ -466,89 +297,10 @@ class ContinuingSACPopulation:
             target[rows] = th.as_tensor(np.asarray(values, dtype=np.float32), device=self.device)
 
     # ------------------------------------------------------------------ set-up
-    def _check_agent(self, agent: ContinuingSAC) -> None:
-        actor, critic = agent.actor, agent.critic
-        if not (
-            _flatten_features(actor)
-            and _flatten_features(critic)
-            and not agent.use_sde
-            and all(StackedNet.supports(m) for m in _network_modules(agent))
-        ):
-            raise ValueError(
-                "ContinuingSACPopulation needs MLP networks of Linear, ReLU, LayerNorm and PNorm "
-                "on a Box observation (no CNN, other activations or gSDE); got policy_kwargs="
-                f"{agent.policy_kwargs!r}"
-            )
-        if agent.n_envs != 1:
-            raise ValueError("ContinuingSACPopulation gives each agent one task, not a VecEnv")
-
     def _build_stacked(self) -> None:
-        for agent in self.agents:
-            self._check_agent(agent)
-        layer_lists = [_network_modules(a) for a in self.agents]
-        nets = [
-            StackedNet.from_modules([m[j] for m in layer_lists]) for j in range(len(layer_lists[0]))
-        ]
-        n_q = len(self.agents[0].critic.q_networks)
-        latent, mu, log_std = nets[:3]
-        q_nets, q_targets = nets[3 : 3 + n_q], nets[3 + n_q :]
-        for q in q_targets:
-            for t in q.parameters():
-                t.requires_grad_(False)
-        learned = self.agents[0].ent_coef_optimizer is not None
-        resets = self.agents[0].network_reset_state is not None
-        log_ent_coef = th.stack(
-            [
-                (a.log_ent_coef.detach() if learned else th.log(a.ent_coef_tensor)).reshape(1, 1)  # type: ignore[union-attr]
-                for a in self.agents
-            ]
-        ).clone()
-
-        def rates(schedule: str) -> th.Tensor:
-            values = [float(getattr(a, schedule)(1)) for a in self.agents]
-            return th.tensor(values, device=self.device)
-
-        self.stacked = StackedSAC(
-            latent,
-            mu,
-            log_std,
-            q_nets,
-            q_targets,
-            log_ent_coef,
-            rates("lr_schedule"),
-            rates("critic_lr_schedule"),
-            rates("ent_coef_lr_schedule") if learned else None,
-            # per-agent step counts (StackedAdam) where an agent's optimizer can be cleared alone
-            per_agent_rates=(
-                "learning_rate" in self.per_agent or resets,
-                "learning_rate" in self.per_agent
-                or "critic_learning_rate" in self.per_agent
-                or resets,
-            ),
+        self.stacked, self.settings, self.eta_q = build_stacked(
+            self.agents, self.per_agent, self.device
         )
-        first = self.agents[0]
-
-        def per_agent(values: list[float]) -> th.Tensor:
-            return th.tensor(values, dtype=th.float32, device=self.device).view(-1, 1, 1)
-
-        self.settings = UpdateSettings(
-            gamma=float(first.gamma),
-            tau=float(first.tau),
-            target_entropy=per_agent([float(a.target_entropy) for a in self.agents]),
-            policy_action_penalty=per_agent([a.policy_action_penalty for a in self.agents]),
-            alpha_tilde=per_agent([a.alpha_tilde for a in self.agents]),
-            policy_objective=first.policy_objective,
-            temperature_loss=first.temperature_loss,
-            action_dim=int(np.prod(first.action_space.shape)),  # type: ignore[arg-type]
-            epsilon=float(first.actor.action_dist.epsilon),
-        )
-        self.eta_q: th.Tensor | None = None
-        if first.q_scale is not None:
-            self.eta_q = th.tensor(
-                [a.q_scale.eta_q for a in self.agents],  # type: ignore[union-attr]
-                dtype=th.float64,
-                device=self.device,
-            )
 
     # ------------------------------------------------------------------ learning
     def learn(
@@ -680,7 +432,7 @@ class ContinuingSACPopulation:
         into its slices and clear its slices of the optimizers."""
         agent, s = self.agents[k], self.stacked
         nets = [s.latent, s.mu, s.log_std, *s.critics, *s.critic_targets]
-        for net, modules in zip(nets, _network_modules(agent), strict=True):
+        for net, modules in zip(nets, network_modules(agent), strict=True):
             net.load_from_modules(k, modules)
         for optimizer in (s.actor_optimizer, s.critic_optimizer):
             assert isinstance(optimizer, StackedAdam)
@@ -823,7 +575,7 @@ class ContinuingSACPopulation:
         agent = self.agents[i]
         s = self.stacked
         nets = [s.latent, s.mu, s.log_std, *s.critics, *s.critic_targets]
-        for net, modules in zip(nets, _network_modules(agent), strict=True):
+        for net, modules in zip(nets, network_modules(agent), strict=True):
             net.copy_to_modules(i, modules)
         _copy_adam_state(s.actor_optimizer, s.actor_params, agent.actor.optimizer, i)
         _copy_adam_state(s.critic_optimizer, s.critic_params, agent.critic.optimizer, i)
@@ -862,134 +614,12 @@ class ContinuingSACPopulation:
         return [safe_mean([ep["r"] for ep in a.ep_info_buffer]) for a in self.agents]  # type: ignore[union-attr]
 
 
-def _network_modules(agent: ContinuingSAC) -> list[list[th.nn.Module]]:
-    """The layer lists of an agent's networks, in the order the population stacks them: the
-    actor's latent, mean and log-std layers, the Q-networks, their targets."""
-    actor = agent.actor
-    return [
-        modules_of(actor.latent_pi),
-        modules_of(actor.mu),
-        modules_of(actor.log_std),
-        *(modules_of(q) for q in agent.critic.q_networks),
-        *(modules_of(q) for q in agent.critic_target.q_networks),
-    ]
-
-
-def _copy_adam_state(
-    source: Any, params: list[th.Tensor], target: th.optim.Optimizer, i: int
-) -> None:
-    """Write agent ``i``'s slice of a stacked optimizer's moments into an agent's Adam."""
-    target_params = [p for group in target.param_groups for p in group["params"]]
-    for stacked, p in zip(params, target_params, strict=True):
-        if isinstance(source, StackedAdam):
-            j = next(n for n, q in enumerate(source.params) if q is stacked)
-            step = float(source.steps[i])
-            moments = source.exp_avg[j], source.exp_avg_sq[j]
-        else:
-            state = source.state.get(stacked)
-            if not state:
-                continue
-            step = float(state["step"])
-            moments = state["exp_avg"], state["exp_avg_sq"]
-        if step == 0:
-            continue
-        exp_avg, exp_avg_sq = (_agent_slice(m, i, p.shape) for m in moments)
-        target.state[p] = {
-            "step": th.tensor(step, dtype=th.float32),
-            "exp_avg": exp_avg,
-            "exp_avg_sq": exp_avg_sq,
-        }
-
-
-def _load_adam_state(
-    target: Any, params: list[th.Tensor], source: th.optim.Optimizer, i: int
-) -> None:
-    """Write an agent's Adam moments and step count into slice ``i`` of a stacked optimizer
-    (the reverse of :func:`_copy_adam_state`)."""
-    source_params = [p for group in source.param_groups for p in group["params"]]
-    for stacked, p in zip(params, source_params, strict=True):
-        state = source.state.get(p)
-        if not state:
-            continue  # no step taken yet
-        step = float(state["step"])
-        moments = state["exp_avg"], state["exp_avg_sq"]
-        if isinstance(target, StackedAdam):
-            j = next(n for n, q in enumerate(target.params) if q is stacked)
-            target.steps[i] = step
-            stacked_moments = target.exp_avg[j], target.exp_avg_sq[j]
-        else:
-            stacked_state = target.state[stacked]
-            if not stacked_state:
-                stacked_state.update(
-                    step=th.tensor(step, dtype=th.float32, device=stacked.device),
-                    exp_avg=th.zeros_like(stacked),
-                    exp_avg_sq=th.zeros_like(stacked),
-                )
-            elif float(stacked_state["step"]) != step:
-                others = float(stacked_state["step"])
-                raise ValueError(f"agent {i}'s Adam took {step:g} steps, the others {others:g}")
-            stacked_moments = stacked_state["exp_avg"], stacked_state["exp_avg_sq"]
-        with th.no_grad():
-            for into, value in zip(stacked_moments, moments, strict=True):
-                into[i].copy_(_stacked_layout(value, into.shape[1:]))
-
-
-def _stacked_layout(value: th.Tensor, shape: th.Size) -> th.Tensor:
-    """A module's tensor in its stacked slice's layout (the reverse of :func:`_agent_slice`)."""
-    value = value.detach()
-    if value.dim() == 2:  # a Linear's weight [out, in] -> [in, out]
-        return value.T
-    return value.reshape(shape)
-
-
-def _encode_state(state: th.Tensor) -> str:
-    """A generator's state (a uint8 tensor) as text for a JSON manifest."""
-    return base64.b64encode(state.cpu().numpy().tobytes()).decode("ascii")
-
-
-def _decode_state(text: str) -> th.Tensor:
-    return th.frombuffer(bytearray(base64.b64decode(text)), dtype=th.uint8).clone()
-
-
-def _agent_slice(stacked: th.Tensor, i: int, shape: th.Size) -> th.Tensor:
-    """Agent ``i``'s part of a stacked tensor in its module's layout."""
-    part = stacked[i].detach()
-    if part.dim() == 2 and part.shape[0] == 1:  # a bias, a LayerNorm's scale or shift [1, n]
-        part = part[0]
-    elif part.dim() == 2:  # a Linear's weight [in, out]
-        part = part.T
-    return part.reshape(shape).clone()
-
-
 def _progress_bar(total: int) -> Any:
     try:
         from tqdm.rich import tqdm
     except ImportError:  # pragma: no cover
         from tqdm import tqdm
     return tqdm(total=total)
-
-
-def renumber_states(states: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The :meth:`~ContinuingSACPopulation.checkpoint_state` of some agents of one population,
-    renumbered as a population of their own, in the given order: what
-    :meth:`~ContinuingSACPopulation.from_agents` needs to rebuild part of a population (as
-    :meth:`~ContinuingSACPopulation.drop_agents` leaves it: the same agents, the smaller stack).
-
-    :param states: the agents' states, each agent once.
-    :raises ValueError: if they are not agents of one population at one step.
-    """
-    if not states:
-        raise ValueError("no checkpoint states to renumber")
-    first = states[0]
-    indices = [int(state["index"]) for state in states]
-    for state in states:
-        same = {key: state[key] for key in ("seeds", "per_agent", "n_updates", "buffer_pos")}
-        if same != {key: first[key] for key in same}:
-            raise ValueError(f"agent {state['index']}'s checkpoint is of another population")
-    if len(set(indices)) != len(indices) or not all(0 <= i < len(first["seeds"]) for i in indices):
-        raise ValueError(f"agents {indices} are not distinct agents of the population")
-    seeds = [first["seeds"][i] for i in indices]
-    return [{**state, "index": new, "seeds": seeds} for new, state in enumerate(states)]
 
 
 __all__ = ["PER_AGENT_KEYWORDS", "SHARED_KEYWORDS", "ContinuingSACPopulation", "renumber_states"]
