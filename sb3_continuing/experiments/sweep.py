@@ -81,11 +81,8 @@ from __future__ import annotations
 
 import contextlib
 import fnmatch
-import importlib.util
 import multiprocessing
 import os
-import re
-import shutil
 import socket
 import sys
 import time
@@ -96,176 +93,41 @@ from pathlib import Path
 from typing import Any
 
 import optuna
-from optuna.storages import BaseStorage, RDBStorage
 from optuna.trial import FrozenTrial, TrialState
 
-from sb3_continuing.common.step_metrics import DEFAULT_OBJECTIVE, ONLINE_OBJECTIVES
+from sb3_continuing.common.step_metrics import DEFAULT_OBJECTIVE
 from sb3_continuing.experiments.population_sweep import (
     Point,
     PointSource,
     ask_point,
     work_population,
 )
+from sb3_continuing.experiments.storage import (
+    DEFAULT_GRACE_S,
+    DEFAULT_HEARTBEAT_S,
+    DEFAULT_MAX_RETRIES,
+    make_storage,
+)
+from sb3_continuing.experiments.storage import dashboard_command as dashboard_command
+from sb3_continuing.experiments.storage import is_journal as is_journal
+from sb3_continuing.experiments.storage import mask_password as mask_password
+from sb3_continuing.experiments.storage import normalize_url as normalize_url
+from sb3_continuing.experiments.storage import without_password as without_password
 from sb3_continuing.experiments.trials import (
     Reporter,
-    RetryStale,
     StorageWait,
     revive,
     run_trial,
     storage_errors,
     train_in_folder,
 )
-from sb3_continuing.runs.command_line import ArgumentParser, run_main, script_command, wants_verbose
-from sb3_continuing.runs.config import BUDGETS, Experiment, RunConfig, load_experiment
+from sb3_continuing.runs.config import Experiment, RunConfig, load_experiment
 
-PROG = "python -m sb3_continuing.sweep"
-#: Tries to open a storage whose tables another command is creating at the same moment.
-SCHEMA_ATTEMPTS = 3
-DEFAULT_HEARTBEAT_S = 10
-DEFAULT_GRACE_S = 60
-#: Retries of a point that failed (an error, or a worker that stopped beating), per command.
-DEFAULT_MAX_RETRIES = 1
 #: Steps between the checkpoints of a trial's run (as the training command).
 DEFAULT_CHECKPOINT_INTERVAL = 10_000
 #: The default objective's name in the study (``optuna-dashboard`` shows it instead of
 #: "Objective 0"); ``--objective`` picks another of ONLINE_OBJECTIVES.
 METRIC_NAME = DEFAULT_OBJECTIVE
-
-
-# --------------------------------------------------------------------------------- storage
-def mask_password(url: str) -> str:
-    """``scheme://user:***@host/db``: a storage URL safe to print."""
-    return re.sub(r"(://[^:/@]+:)[^@]*@", r"\1***@", url)
-
-
-def is_journal(url: str) -> bool:
-    """Whether ``url`` names an Optuna journal file (``journal:PATH`` or ``*.log``)."""
-    return url.startswith("journal:") or url.endswith((".log", ".journal"))
-
-
-def normalize_url(url: str) -> str:
-    """``postgresql://`` with the installed driver: SQLAlchemy 2.1 means psycopg 3 by it, this
-    project installs psycopg2 (``postgresql+psycopg2://``)."""
-    psycopg2_only = importlib.util.find_spec("psycopg") is None and importlib.util.find_spec(
-        "psycopg2"
-    )
-    if url.startswith(("postgresql://", "postgres://")) and psycopg2_only:
-        return "postgresql+psycopg2://" + url.split("://", 1)[1]
-    return url
-
-
-def make_storage(
-    url: str,
-    heartbeat_interval: int | None = DEFAULT_HEARTBEAT_S,
-    grace_period: int | None = DEFAULT_GRACE_S,
-    max_retries: int = DEFAULT_MAX_RETRIES,
-) -> BaseStorage:
-    """An Optuna storage for ``url``, with heartbeat and retry of dead workers' trials.
-
-    :param url: ``sqlite:///file.db``, ``postgresql://...``, ``journal:PATH`` or ``PATH.log``.
-    :param heartbeat_interval: seconds between heartbeats of a running trial (None: off).
-    :param grace_period: seconds without heartbeat after which a trial counts as dead.
-    :param max_retries: retries of one point after its worker stopped beating (the point's
-        newest checkpoint is resumed, :func:`sb3_continuing.experiments.trials.RetryStale`).
-    :raises ValueError: for a storage that cannot be reached (one line, password masked).
-    """
-    if is_journal(url):
-        from optuna.storages.journal import JournalFileBackend, JournalStorage
-
-        path = Path(url.removeprefix("journal:"))
-        path.parent.mkdir(parents=True, exist_ok=True)
-        return JournalStorage(JournalFileBackend(str(path)))
-    if not re.match(r"^[a-z0-9+]+://", url):
-        raise ValueError(
-            f"storage {url!r} is not a URL; use sqlite:///FILE.db, postgresql://USER:PW@HOST/DB, "
-            "journal:FILE or FILE.log"
-        )
-    url = normalize_url(url)
-    engine_kwargs: dict[str, Any] = {}
-    if url.startswith("sqlite:///"):
-        path = Path(url.removeprefix("sqlite:///"))
-        path.parent.mkdir(parents=True, exist_ok=True)
-        engine_kwargs = {"connect_args": {"timeout": 60}}
-    elif url.startswith("postgresql"):
-        # A host that loses the network must notice within a heartbeat, not after TCP's
-        # retransmissions give up (minutes): libpq's connect and send timeouts, keepalives.
-        wait_s = max(2, int(heartbeat_interval or 10))
-        engine_kwargs = {
-            "pool_pre_ping": True,
-            "connect_args": {
-                "connect_timeout": wait_s,
-                "tcp_user_timeout": wait_s * 1000,
-                "keepalives": 1,
-                "keepalives_idle": wait_s,
-                "keepalives_interval": 1,
-                "keepalives_count": 2,
-            },
-        }
-    # Optuna marks the heartbeat and its retry callback experimental: the warning is noise on
-    # every command line (and would make a one-line error three lines).
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        callback = None
-        if heartbeat_interval is not None:
-            callback = RetryStale(max_retries)
-        try:
-            for attempt in range(SCHEMA_ATTEMPTS):
-                try:
-                    return RDBStorage(
-                        url,
-                        engine_kwargs=engine_kwargs,
-                        heartbeat_interval=heartbeat_interval,
-                        grace_period=grace_period,
-                        heartbeat_stale_trial_callback=callback,
-                    )
-                except Exception as exc:
-                    # commands that open one new database at once all create its tables and
-                    # stamp its schema version: the slower ones fail on what the first made
-                    if not _schema_race(exc) or attempt == SCHEMA_ATTEMPTS - 1:
-                        raise
-                    time.sleep(0.5 * (attempt + 1))
-            raise AssertionError("unreachable")  # pragma: no cover
-        except ImportError as exc:
-            raise ValueError(f"storage {mask_password(url)}: missing driver ({exc})") from None
-        except Exception as exc:  # sqlalchemy's errors are many lines long: keep the first
-            first = next((ln for ln in str(exc).splitlines() if ln.strip()), type(exc).__name__)
-            raise ValueError(
-                f"cannot reach storage {mask_password(url)}: {first.strip()}"
-            ) from None
-
-
-def _schema_race(exc: Exception) -> bool:
-    """Whether opening a storage failed only because another command was creating its tables
-    (sqlite: "table … already exists", "UNIQUE constraint failed: alembic_version…";
-    PostgreSQL: "duplicate key value violates unique constraint", "… already exists")."""
-    text = str(exc)
-    version_stamp = "alembic_version" in text or "version_info" in text
-    duplicate = "UNIQUE constraint failed" in text or "duplicate key value" in text
-    return "already exists" in text or (version_stamp and duplicate)
-
-
-def without_password(url: str) -> str:
-    """``scheme://user@host/db``: the URL with its password left out (libpq then reads it from
-    ``PGPASSWORD``, ``~/.pgpass`` or a ``PGSERVICE`` entry)."""
-    return re.sub(r"(://[^:/@]+):[^@]*@", r"\1@", url)
-
-
-def dashboard_command(url: str) -> str:
-    """The ``optuna-dashboard`` command that watches this storage, runnable as printed.
-
-    The executable is the one installed beside this Python (``.venv/bin/optuna-dashboard``)
-    unless it is on ``PATH``; a password in the URL is left out, with a note saying where
-    libpq takes it from.
-    """
-    target = normalize_url(url).removeprefix("journal:")
-    bare = without_password(target)
-    exe = "optuna-dashboard"
-    if shutil.which(exe) is None:
-        if not (Path(sys.executable).parent / exe).is_file():
-            return f"pip install optuna-dashboard, then: {exe} {bare}"
-        exe = script_command(exe)  # .venv/bin/optuna-dashboard: make demo does not activate
-    note = "  (password left out: libpq reads PGPASSWORD or ~/.pgpass)" if bare != target else ""
-    return f"{exe} {bare}{note}"
 
 
 def label_objective(study: optuna.Study, name: str = METRIC_NAME) -> None:
@@ -709,177 +571,3 @@ def _run_processes(
             continue  # the workers got it as well: wait until they have checkpointed
     for p in procs:
         p.join()
-
-
-# --------------------------------------------------------------------------------- the CLI
-def build_parser() -> ArgumentParser:
-    p = ArgumentParser(prog=PROG, description="Run an experiment's grid as an Optuna study.")
-    p.add_argument(
-        "-conf",
-        "--conf-file",
-        dest="conf_file",
-        required=True,
-        help="experiment file, e.g. zoo_configs/experiments/alpha_toggle.yml",
-    )
-    p.add_argument("--budget", default="paper", choices=BUDGETS)
-    p.add_argument(
-        "--preset",
-        default=None,
-        help="hyper-parameter preset of every run instead of the file's (paper, authors_code...)",
-    )
-    p.add_argument(
-        "--storage",
-        default=None,
-        help="sqlite:///F.db, postgresql://U:P@HOST/DB, journal:F (default: "
-        "sqlite in the log folder)",
-    )
-    p.add_argument(
-        "--study-name",
-        dest="study_name",
-        default=None,
-        help="default: {experiment}-{budget}[-{preset}]",
-    )
-    p.add_argument("--n-jobs", dest="n_jobs", type=int, default=1, help="worker processes")
-    p.add_argument(
-        "--settings",
-        nargs="+",
-        default=None,
-        metavar="PATTERN",
-        help="run only the settings whose names match these shell-style patterns",
-    )
-    p.add_argument(
-        "--log-dir",
-        "-f",
-        "--log-folder",
-        dest="log_dir",
-        default=None,
-        help="default: runs/sweeps/{study name}",
-    )
-    p.add_argument(
-        "--heartbeat-interval", dest="heartbeat_interval", type=int, default=DEFAULT_HEARTBEAT_S
-    )
-    p.add_argument("--grace-period", dest="grace_period", type=int, default=DEFAULT_GRACE_S)
-    p.add_argument(
-        "--max-retries",
-        "--max-retry",
-        dest="max_retries",
-        type=int,
-        default=DEFAULT_MAX_RETRIES,
-        help="retries of a point that failed (an error, a dead worker), each time the command "
-        f"runs (default {DEFAULT_MAX_RETRIES})",
-    )
-    p.add_argument(
-        "--checkpoint-interval-steps",
-        dest="checkpoint_interval_steps",
-        type=int,
-        default=DEFAULT_CHECKPOINT_INTERVAL,
-        metavar="N",
-        help="checkpoint each run every N steps (0: only on Ctrl-C / SIGTERM); an interrupted "
-        f"or dead worker's run resumes from its newest (default {DEFAULT_CHECKPOINT_INTERVAL})",
-    )
-    p.add_argument(
-        "--agents-per-process",
-        dest="agents_per_process",
-        type=int,
-        default=1,
-        metavar="K",
-        help="train up to K points that share task and network shape as one population "
-        "(sb3_continuing.experiments.population_sweep; default 1: one run at a time)",
-    )
-    p.add_argument(
-        "--objective",
-        default=METRIC_NAME,
-        choices=list(ONLINE_OBJECTIVES),
-        help="a trial's value: the mean learning reward of the run (avg_reward, the default) "
-        "or its task reward before the agent's reward penalties (avg_task_reward)",
-    )
-    p.add_argument("--verbose", action="store_true", help="tracebacks for errors")
-    return p
-
-
-def spec_from_args(args: Any) -> SweepSpec:
-    patterns = tuple(args.settings or ())
-    exp = select_settings(load_experiment(args.conf_file, args.budget, args.preset), patterns)
-    only = f"-only-{'+'.join(patterns)}" if patterns else ""
-    preset = f"-{args.preset}" if args.preset else ""
-    study_name = args.study_name or f"{exp.name}-{args.budget}{preset}{only}"
-    log_dir = args.log_dir or str(Path("runs") / "sweeps" / study_name)
-    storage = args.storage or f"sqlite:///{Path(log_dir).resolve() / 'sweep.db'}"
-    if args.heartbeat_interval <= 0 or args.grace_period <= args.heartbeat_interval:
-        raise ValueError("need 0 < --heartbeat-interval < --grace-period")
-    if args.max_retries < 0:
-        raise ValueError(f"--max-retries must be >= 0, got {args.max_retries}")
-    if args.agents_per_process < 1:
-        raise ValueError(f"--agents-per-process must be >= 1, got {args.agents_per_process}")
-    if args.checkpoint_interval_steps < 0:
-        raise ValueError(
-            f"--checkpoint-interval-steps must be >= 0, got {args.checkpoint_interval_steps}"
-        )
-    return SweepSpec(
-        experiment=exp.path,
-        budget=args.budget,
-        storage=storage,
-        study_name=study_name,
-        log_dir=log_dir,
-        heartbeat_interval=args.heartbeat_interval,
-        grace_period=args.grace_period,
-        max_retries=args.max_retries,
-        checkpoint_interval_steps=args.checkpoint_interval_steps,
-        agents_per_process=args.agents_per_process,
-        poll_s=min(1.0, args.heartbeat_interval),
-        settings=patterns,
-        preset=args.preset,
-        objective=args.objective,
-    )
-
-
-def summary(status: GridStatus) -> list[str]:
-    """The closing lines of a sweep: what is complete and what is left."""
-    lines = [
-        f"{len(status.complete)}/{status.n_points} runs complete, {status.failed} failed "
-        f"attempt(s), {status.running} still running elsewhere"
-    ]
-    if status.interrupted:
-        lines.append(
-            f"interrupted: {status.interrupted} run(s) checkpointed; the same command again "
-            "resumes them"
-        )
-    for (setting, seed), why in sorted(status.left.items()):
-        lines.append(f"left: setting={setting} seed={seed} failed: {why}")
-    if status.left:
-        lines.append("the same command again retries what is left (--max-retries each time)")
-    if status.unstarted and status.stopped:
-        lines.append(f"not started: {status.unstarted} run(s)")
-    return lines
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``python -m sb3_continuing.sweep``."""
-
-    def body() -> int:
-        args = build_parser().parse_args(argv)
-        spec = spec_from_args(args)
-        exp = load_sweep_experiment(spec)
-        print(
-            f"sweep {spec.study_name}: {len(exp.settings)} settings x {len(exp.seeds)} seeds = "
-            f"{len(exp.grid())} runs of {exp.n_timesteps} steps, {args.n_jobs} worker process(es)"
-            + (
-                f" of up to {spec.agents_per_process} agents each"
-                if spec.agents_per_process > 1
-                else ""
-            )
-        )
-        print(f"storage: {mask_password(spec.storage)}; runs under {spec.log_dir}")
-        print(f"watch it with: {dashboard_command(spec.storage)}", flush=True)
-        status = run_sweep(spec, args.n_jobs, progress=True)
-        for line in summary(status):
-            print(line)
-        if status.stopped:
-            return 130
-        return 0 if status.done or status.running else 1
-
-    return run_main(PROG, body, wants_verbose(argv))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -60,17 +60,19 @@ import optuna
 from optuna.trial import FrozenTrial, TrialState
 
 from sb3_continuing.common.step_metrics import ONLINE_OBJECTIVES
-from sb3_continuing.experiments.sweep import (
-    DEFAULT_CHECKPOINT_INTERVAL,
+from sb3_continuing.experiments.storage import (
     DEFAULT_GRACE_S,
     DEFAULT_HEARTBEAT_S,
     DEFAULT_MAX_RETRIES,
-    METRIC_NAME,
-    _GridSampler,
     dashboard_command,
-    label_objective,
     make_storage,
     mask_password,
+)
+from sb3_continuing.experiments.sweep import (
+    DEFAULT_CHECKPOINT_INTERVAL,
+    METRIC_NAME,
+    _GridSampler,
+    label_objective,
 )
 from sb3_continuing.experiments.trials import (
     Reporter,

@@ -17,9 +17,9 @@ import pandas as pd
 import pytest
 import yaml
 
+from sb3_continuing.cli.sweep import main as sweep_main
 from sb3_continuing.common.step_metrics import ONLINE_OBJECTIVES, StepMetrics, online_objective
 from sb3_continuing.experiments.sweep import SweepSpec, run_sweep
-from sb3_continuing.experiments.sweep import main as sweep_main
 from sb3_continuing.experiments.tune import TuneSpec, run_tuning
 from sb3_continuing.experiments.tune import main as tune_main
 

@@ -393,7 +393,7 @@ def test_a_population_resumed_by_a_smaller_worker_goes_on_as_smaller_populations
 
 
 def test_agents_per_process_is_checked_in_one_line(capsys: pytest.CaptureFixture) -> None:
-    from sb3_continuing.experiments.sweep import main
+    from sb3_continuing.cli.sweep import main
 
     conf = str(ROOT / "zoo_configs/experiments/penalties.yml")
     assert main(["-conf", conf, "--budget", "smoke", "--agents-per-process", "0"]) == 2

@@ -184,7 +184,7 @@ def test_killed_worker_trial_is_retried(backend: str, tmp_path: Path) -> None:
 
 
 def test_unreachable_storage_and_masking(capsys: pytest.CaptureFixture) -> None:
-    from sb3_continuing.experiments.sweep import main
+    from sb3_continuing.cli.sweep import main
 
     rc = main(
         [
@@ -231,7 +231,7 @@ def test_a_storage_whose_tables_another_command_is_creating_opens(
     """Two sweep commands started at once on one new database: the slower one's table creation
     fails with "already exists" (seen with two `--settings` sweeps on one sqlite file); it must
     open the storage that the faster one made, and any other error still stops it at once."""
-    import sb3_continuing.experiments.sweep as sweep
+    import sb3_continuing.experiments.storage as sweep
 
     real, calls = sweep.RDBStorage, []
 

@@ -191,7 +191,7 @@ def test_ctrl_c_in_a_single_process_tune_resumes_the_trial_next_time(tmp_path: P
 def test_a_failed_point_is_retried_then_rerun_by_the_same_command_after_a_fix(
     tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:
-    from sb3_continuing.experiments.sweep import main
+    from sb3_continuing.cli.sweep import main
 
     good = {"name": "good", "env": "ContinuingReacher-noreset"}
     bad = {"name": "bad", "env": "ContinuingReacher-noreset"}

@@ -6,12 +6,11 @@ from pathlib import Path
 
 import pytest
 
+from sb3_continuing.cli.sweep import build_parser, spec_from_args
 from sb3_continuing.experiments.sweep import (
-    build_parser,
     load_sweep_experiment,
     search_space,
     select_settings,
-    spec_from_args,
 )
 from sb3_continuing.runs.config import load_experiment
 
@@ -52,7 +51,7 @@ def test_spec_records_patterns_and_workers_rebuild_the_same_grid(tmp_path: Path)
 
 
 def test_main_reports_a_bad_pattern_with_exit_2(capsys: pytest.CaptureFixture) -> None:
-    from sb3_continuing.experiments.sweep import main
+    from sb3_continuing.cli.sweep import main
 
     rc = main(["-conf", str(NORMS), "--budget", "smoke", "--settings", "nope*"])
     err = capsys.readouterr().err
