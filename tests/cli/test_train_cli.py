@@ -22,15 +22,9 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_continuing import ContinuingSAC, make_env
-from sb3_continuing.cli.train import main
+from sb3_continuing.cli.train import config_from_args, main, parse_args
 from sb3_continuing.runs.config import load_run_config, parse_hyperparams_overrides
-from sb3_continuing.runs.driver import (
-    config_from_args,
-    load_run_dir_config,
-    next_run_dir,
-    parse_args,
-    run_experiment,
-)
+from sb3_continuing.runs.driver import load_run_dir_config, next_run_dir, run_experiment
 
 ROOT = Path(__file__).resolve().parents[2]
 TINY = [
