@@ -405,7 +405,7 @@ def reporter(exp: Experiment, max_retries: int, metric: str = METRIC_NAME) -> Re
 
 def ask_grid_point(spec: Any, exp: Experiment, study: optuna.Study) -> Point | None:
     """Ask the study for the next grid point of a sweep, held for a population
-    (:func:`~sb3_continuing.experiments.population_sweep.ask_point`); None when it is one that
+    (:func:`~sb3_continuing.experiments.population_points.ask_point`); None when it is one that
     another trial holds (that trial is told pruned with ``skipped``, as :func:`run_point` does)."""
 
     def point(trial: optuna.Trial) -> tuple[str, int, Path, RunConfig] | None:

@@ -357,7 +357,7 @@ def test_a_population_resumed_by_a_smaller_worker_goes_on_as_smaller_populations
     """A population of 3 stopped mid-run, resumed by a worker of ``--agents-per-process 2``:
     two of its agents go on as a population of 2 rebuilt from their checkpoints, the third on
     its own, each from where it stopped."""
-    from sb3_continuing.experiments.population_sweep import _population_of
+    from sb3_continuing.experiments.population_points import _population_of
 
     exp = _experiment(tmp_path / "e.yml", SETTINGS[:1], seeds=3, steps=600)
     name = f"smaller-{uuid.uuid4().hex[:8]}"
