@@ -225,7 +225,7 @@ def test_a_failed_point_is_retried_then_rerun_by_the_same_command_after_a_fix(
 def test_max_retries_zero_leaves_the_point_and_the_old_spelling_still_works(
     tmp_path: Path,
 ) -> None:
-    from sb3_continuing.experiments.sweep import build_parser, spec_from_args
+    from sb3_continuing.cli.sweep import build_parser, spec_from_args
 
     exp = _experiment(
         tmp_path / "exp.yml", [{"name": "bad", "env": "ContinuingReacher-noreset"}], 1, 100

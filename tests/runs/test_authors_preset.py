@@ -70,7 +70,8 @@ def test_every_experiment_builds_under_both_presets(path: Path, preset: str) -> 
 
 
 def test_sweep_preset_reaches_every_worker_and_names_the_study(tmp_path: Path) -> None:
-    from sb3_continuing.experiments.sweep import build_parser, load_sweep_experiment, spec_from_args
+    from sb3_continuing.cli.sweep import build_parser, spec_from_args
+    from sb3_continuing.experiments.sweep import load_sweep_experiment
 
     conf = "zoo_configs/experiments/alpha_toggle.yml"
     args = ["-conf", conf, "--budget", "smoke", "--log-dir", str(tmp_path)]
