@@ -357,7 +357,7 @@ def test_a_population_resumed_by_a_smaller_worker_goes_on_as_smaller_populations
     """A population of 3 stopped mid-run, resumed by a worker of ``--agents-per-process 2``:
     two of its agents go on as a population of 2 rebuilt from their checkpoints, the third on
     its own, each from where it stopped."""
-    from sb3_continuing.experiments.population_sweep import _population_of
+    from sb3_continuing.experiments.population_points import _population_of
 
     exp = _experiment(tmp_path / "e.yml", SETTINGS[:1], seeds=3, steps=600)
     name = f"smaller-{uuid.uuid4().hex[:8]}"
@@ -393,7 +393,7 @@ def test_a_population_resumed_by_a_smaller_worker_goes_on_as_smaller_populations
 
 
 def test_agents_per_process_is_checked_in_one_line(capsys: pytest.CaptureFixture) -> None:
-    from sb3_continuing.experiments.sweep import main
+    from sb3_continuing.cli.sweep import main
 
     conf = str(ROOT / "zoo_configs/experiments/penalties.yml")
     assert main(["-conf", conf, "--budget", "smoke", "--agents-per-process", "0"]) == 2

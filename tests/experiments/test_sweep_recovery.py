@@ -191,7 +191,7 @@ def test_ctrl_c_in_a_single_process_tune_resumes_the_trial_next_time(tmp_path: P
 def test_a_failed_point_is_retried_then_rerun_by_the_same_command_after_a_fix(
     tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:
-    from sb3_continuing.experiments.sweep import main
+    from sb3_continuing.cli.sweep import main
 
     good = {"name": "good", "env": "ContinuingReacher-noreset"}
     bad = {"name": "bad", "env": "ContinuingReacher-noreset"}
@@ -225,7 +225,7 @@ def test_a_failed_point_is_retried_then_rerun_by_the_same_command_after_a_fix(
 def test_max_retries_zero_leaves_the_point_and_the_old_spelling_still_works(
     tmp_path: Path,
 ) -> None:
-    from sb3_continuing.experiments.sweep import build_parser, spec_from_args
+    from sb3_continuing.cli.sweep import build_parser, spec_from_args
 
     exp = _experiment(
         tmp_path / "exp.yml", [{"name": "bad", "env": "ContinuingReacher-noreset"}], 1, 100
