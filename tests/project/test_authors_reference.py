@@ -156,3 +156,29 @@ def test_a_checkout_without_the_script_or_a_finished_run_is_refused(
     with pytest.raises(SystemExit):
         reference.main(["--authors-repo", str(bad), "--steps", "10", "--out", str(tmp_path / "p")])
     assert "found 4: this script knows the fix for commit 0a8e353 only" in capsys.readouterr().err
+
+
+def test_reach_windows_counts_each_window_and_the_onset(tmp_path: Path, capsys) -> None:
+    script = load_benchmark("reach_windows")
+    folder = tmp_path / "run"
+    folder.mkdir()
+    # 1,000-step rows; 120 reaches in each of the windows ending at 21,000 and 22,000
+    counts = [0] * 20 + [120, 240, 240, 241]
+    pd.DataFrame(
+        {
+            "time/total_timesteps": [1000 * (i + 1) for i in range(24)],
+            "continuing/goal_reaches": counts,
+        }
+    ).to_csv(folder / "progress.csv", index=False)
+    assert script.main([str(folder), "--every", "10000"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[2:4] == ["| 0–10,000 | 0 |", "| 10,000–20,000 | 0 |"]
+    # the first 20,000-step span with >= 200 reaches: (2,000, 22,000]
+    assert out[-1] == "reaches to 24,000: 241; onset (the plan's rule): 2,000"
+    assert script.main([str(folder), "--to", "20000"]) == 0
+    assert (
+        capsys.readouterr().out.splitlines()[-1].endswith("onset (the plan's rule): none by 20,000")
+    )
+    with pytest.raises(SystemExit):
+        script.main([str(tmp_path), "--every", "10"])
+    assert "has no progress.csv" in capsys.readouterr().err
