@@ -220,15 +220,16 @@ def test_first_difference_finds_the_first_step_that_differs(tmp_path: Path, caps
 def test_benchmarks_md_first_differences_rebuild_from_the_committed_results(
     capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """Every table of benchmarks.md marked ``<!-- first_difference: ARGS -->`` is what
+    """Every table of benchmarks.md and the docs marked ``<!-- first_difference: ARGS -->`` is what
     ``python benchmarks/first_difference.py ARGS`` prints (from the repository root) now."""
     import re
     import shlex
 
     root = Path(__file__).resolve().parents[2]
-    text = (root / "benchmarks.md").read_text()
-    blocks = re.findall(r"<!-- first_difference: (.*?) -->\n```text\n(.*?)```", text, re.S)
-    assert blocks, "benchmarks.md has no table marked <!-- first_difference: ARGS -->"
+    pages = [root / "benchmarks.md", *sorted((root / "docs").rglob("*.md"))]
+    pattern = r"<!-- first_difference: (.*?) -->\n```text\n(.*?)```"
+    blocks = [b for page in pages for b in re.findall(pattern, page.read_text(), re.S)]
+    assert blocks, "no table marked <!-- first_difference: ARGS --> in benchmarks.md or docs/"
     script = load_benchmark("first_difference")
     monkeypatch.chdir(root)
     for args, expected in blocks:

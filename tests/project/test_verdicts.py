@@ -250,11 +250,12 @@ def test_the_committed_plan_loads_and_its_family_is_p1_to_p4(verdicts: ModuleTyp
 def test_benchmarks_md_verdict_tables_rebuild_from_the_committed_results(
     verdicts: ModuleType, capsys
 ) -> None:
-    """Every table of benchmarks.md marked ``<!-- verdicts: ARGS -->`` is what
+    """Every table of benchmarks.md and the docs pages marked ``<!-- verdicts: ARGS -->`` is what
     ``python benchmarks/verdicts.py ARGS`` prints from the committed ``results/`` now."""
-    text = (ROOT / "benchmarks.md").read_text()
-    blocks = re.findall(r"<!-- verdicts:([^\n]*?) -->\n```text\n(.*?)```", text, re.S)
-    assert blocks, "benchmarks.md has no table marked <!-- verdicts: ARGS -->"
+    pages = [ROOT / "benchmarks.md", *sorted((ROOT / "docs").rglob("*.md"))]
+    pattern = r"<!-- verdicts:([^\n]*?) -->\n```text\n(.*?)```"
+    blocks = [b for page in pages for b in re.findall(pattern, page.read_text(), re.S)]
+    assert blocks, "no table marked <!-- verdicts: ARGS --> in benchmarks.md or docs/"
     for args, expected in blocks:
         assert verdicts.main(shlex.split(args)) == 0
         assert capsys.readouterr().out == expected, args
